@@ -1,0 +1,374 @@
+"""The ``genfuzzy`` command: all printing lives here.
+
+Invalid settings are rejected before anything runs, with one line naming the setting and what is
+allowed, and exit code 2. SIGINT and SIGTERM stop a run cleanly: everything produced so far is
+written and ``summary.json`` says ``"complete": false``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import signal
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["main"]
+
+
+class UsageError(ValueError):
+    """A bad setting or argument: exit code 2, one line, no traceback."""
+
+
+class _Stop:
+    """Signal flag polled by the loop."""
+
+    def __init__(self):
+        self.reason = ""
+
+    def __call__(self):
+        return self.reason
+
+    def install(self):
+        def handler(signum, frame):
+            self.reason = f"interrupted by {signal.Signals(signum).name}"
+
+        signal.signal(signal.SIGINT, handler)
+        signal.signal(signal.SIGTERM, handler)
+        return self
+
+
+def _prepare_out(path) -> Path:
+    out = Path(path)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise UsageError(f"--out: cannot write to {str(out)!r}: {exc.strerror or exc}") from None
+    return out
+
+
+def _progress(total: int, desc: str):
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="step", file=sys.stderr, leave=False,
+                disable=not sys.stderr.isatty(), mininterval=0.5)
+
+
+def _parse_seeds(text: str) -> list[int]:
+    try:
+        if ":" in text:
+            a, b = text.split(":", 1)
+            seeds = list(range(int(a), int(b)))
+        else:
+            seeds = [int(s) for s in text.split(",")]
+    except ValueError:
+        raise UsageError(f"--seeds must be START:STOP or a comma list of integers, got {text!r}") from None
+    if not seeds or any(s < 0 for s in seeds):
+        raise UsageError(f"--seeds must name at least one seed >= 0, got {text!r}")
+    return seeds
+
+
+# ---------------------------------------------------------------------------------------- plant
+def _cmd_plant(args) -> int:
+    from dataclasses import replace
+
+    from .plant import ArmParams, SingleLinkArm
+    from .scenarios import apply_overrides
+
+    data = apply_overrides({}, args.set)
+    unknown = set(data) - {"plant"}
+    if unknown:
+        raise UsageError(f"plant: only plant.<field> settings are allowed, got {sorted(unknown)}")
+    try:
+        params = ArmParams.from_mapping(data.get("plant", {}))
+    except (ValueError, TypeError) as exc:
+        raise UsageError(str(exc).replace("ArmParams.", "plant.")) from None
+    if not (args.dt > 0 and np.isfinite(args.dt)):
+        raise UsageError(f"--dt must be a finite number > 0, got {args.dt}")
+    try:
+        with open(args.input, newline="") as fh:
+            rows = list(csv.DictReader(fh))
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
+        raise UsageError(f"--input: cannot read {args.input!r}: {exc}") from None
+    if not rows or "time" not in rows[0] or "voltage" not in rows[0]:
+        raise UsageError(f"--input: {args.input!r} needs a header 'time,voltage' and at least one row")
+    try:
+        tv = np.array([[float(r["time"]), float(r["voltage"])] for r in rows])
+    except (TypeError, ValueError):
+        raise UsageError(f"--input: {args.input!r} holds a value that is not a number") from None
+    if not np.all(np.isfinite(tv)) or np.any(np.diff(tv[:, 0]) <= 0) or tv[0, 0] < 0:
+        raise UsageError("--input: times must be finite, >= 0 and strictly increasing; voltages finite")
+    duration = args.duration if args.duration is not None else tv[-1, 0]
+    n = int(round(duration / args.dt))
+    t = np.arange(n + 1) * args.dt
+    idx = np.clip(np.searchsorted(tv[:, 0], t + 1e-12, side="right") - 1, 0, len(tv) - 1)
+    volts = np.where(t + 1e-12 >= tv[0, 0], tv[idx, 1], 0.0)
+    arm = SingleLinkArm(params, args.dt, voltage_limit=args.voltage_limit)
+    out_rows = []
+    status = "complete"
+    from .plant import PlantDivergenceError
+
+    for k in range(n + 1):
+        s = arm.state
+        out_rows.append((t[k], volts[k], *s))
+        if k == n:
+            break
+        try:
+            arm.step(float(volts[k]))
+        except PlantDivergenceError as exc:
+            status = str(exc)
+            break
+    out = Path(args.output)
+    try:
+        with open(out, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(["time", "voltage", "theta", "omega", "current"])
+            for row in out_rows:
+                w.writerow([f"{v:.12g}" for v in row])
+    except OSError as exc:
+        raise UsageError(f"--output: cannot write {str(out)!r}: {exc.strerror or exc}") from None
+    _ = replace
+    print(f"wrote {len(out_rows)} samples to {out}" + ("" if status == "complete" else f" ({status})"))
+    if arm.saturated_samples:
+        print(f"voltage limit hit on {arm.saturated_samples} samples")
+    return 0 if status == "complete" else 1
+
+
+# ------------------------------------------------------------------------------------- identify
+def _identifier_config(preset: str, mode: str | None, rules: int | None):
+    from dataclasses import replace
+
+    from .identification import IdentifierConfig
+
+    if preset not in ("default", "paper"):
+        raise UsageError(f"--preset must be 'default' or 'paper', got {preset!r}")
+    cfg = IdentifierConfig.paper() if preset == "paper" else IdentifierConfig()
+    if mode is not None:
+        cfg = replace(cfg, mode=mode)
+    if rules is not None:
+        if not 1 <= rules <= 2000:
+            raise UsageError(f"--rules must be in [1, 2000], got {rules}")
+        cfg = replace(cfg, n_rules=rules)
+    return cfg
+
+
+def _cmd_identify(args) -> int:
+    from .experiments import identification_experiment, write_identification, write_json
+
+    if args.generations < 1 or args.generations > 10**6:
+        raise UsageError(f"--generations must be in [1, 1000000], got {args.generations}")
+    if args.seed < 0:
+        raise UsageError(f"--seed must be >= 0, got {args.seed}")
+    cfg = _identifier_config(args.preset, args.mode, args.rules)
+    out = _prepare_out(args.out)
+    bar = _progress(args.generations, "identify")
+
+    def cb(g, cost):
+        bar.update(1)
+        if g % 50 == 0:
+            bar.set_postfix(cost=f"{cost:.4g}")
+
+    exp = identification_experiment(cfg, seed=args.seed, generations=args.generations,
+                                    snapshot_at=(5, 20), callback=cb)
+    bar.close()
+    write_identification(exp, cfg, out)
+    summary = dict(exp["summary"], preset=args.preset, complete=True)
+    write_json(out / "summary.json", summary)
+    s = summary
+    print(f"identification ({args.preset}, {cfg.mode}, {args.generations} generations, seed {args.seed}): "
+          f"train NRMSE {s['train_nrmse']:.4f}, validation NRMSE {s['validation_nrmse']:.4f} "
+          f"(RMSE {s['validation_rmse']:.3f} V), {s['seconds']:.1f} s")
+    print(f"wrote {out}")
+    return 0
+
+
+# ----------------------------------------------------------------------------------- run, paper
+def _run_one(payload):
+    """Worker: run one scenario and write its files (top-level for process pools)."""
+    scenario, out_dir = payload
+    from .experiments import run_scenario
+
+    stop = _Stop().install() if os.getpid() != _MAIN_PID else None
+    _, summary = run_scenario(scenario, out_dir, stop=stop)
+    return scenario.name, summary
+
+
+_MAIN_PID = os.getpid()
+
+
+def _print_summary_table(summaries: dict) -> None:
+    cols = ("rmse_nominal", "rmse_after_change", "rmse_final", "recovery_time_s", "max_abs_voltage",
+            "ms_per_sample")
+    print(f"{'scenario':<22}" + "".join(f"{c:>19}" for c in cols) + "   status")
+    for name, s in summaries.items():
+        cells = []
+        for c in cols:
+            v = s.get(c)
+            cells.append(f"{'-' if v is None else format(v, '.4g'):>19}")
+        print(f"{name:<22}" + "".join(cells) + f"   {s.get('status')}")
+
+
+def _cmd_run(args) -> int:
+    from .experiments import run_scenario, write_json
+    from .report import write_run_report
+    from .scenarios import load_scenario
+
+    try:
+        scenario = load_scenario(args.scenario, args.set)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    out = _prepare_out(args.out)
+    stop = _Stop().install()
+    bar = _progress(scenario.loop.n_samples, scenario.name)
+    started = time.perf_counter()
+    result, summary = run_scenario(scenario, out, callback=lambda k, n: bar.update(1), stop=stop)
+    bar.close()
+    complete = result.status == "complete"
+    data = {"complete": complete, "seconds": time.perf_counter() - started,
+            "scenarios": {scenario.name: summary}}
+    write_json(out / "summary.json", data)
+    write_run_report(out, data, title=f"genfuzzy run: {scenario.name}")
+    _print_summary_table(data["scenarios"])
+    print(f"wrote {out}" + ("" if complete else f" (incomplete: {result.reason})"))
+    return 0 if complete else (130 if result.status == "interrupted" else 1)
+
+
+def _cmd_paper(args) -> int:
+    from .experiments import identification_experiment, run_scenario, write_identification, write_json
+    from .identification import IdentifierConfig
+    from .report import write_paper_report
+    from .scenarios import apply_overrides, paper_scenarios
+
+    seeds = _parse_seeds(args.seeds) if args.seeds else [args.seed]
+    try:
+        base = apply_overrides({}, args.set)
+        scenarios = paper_scenarios(quick=args.quick, base=base)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    if args.workers < 1 or args.workers > 64:
+        raise UsageError(f"--workers must be in [1, 64], got {args.workers}")
+    gens = args.generations if args.generations is not None else (60 if args.quick else 1800)
+    if gens < 1:
+        raise UsageError(f"--generations must be >= 1, got {gens}")
+    out = _prepare_out(args.out)
+    stop = _Stop().install()
+    started = time.perf_counter()
+    data = {"complete": False, "seeds": seeds, "identification": {}, "scenarios": {}}
+
+    # Identification (Figs. 6-9): the default and the paper's configuration.
+    ident_cfgs = {"default": IdentifierConfig(), "paper": IdentifierConfig.paper()}
+    for name, cfg in ident_cfgs.items():
+        print(f"identification ({name}, {gens} generations) ...", flush=True)
+        exp = identification_experiment(cfg, seed=seeds[0], generations=gens)
+        write_identification(exp, cfg, out, prefix=f"identification-{name}")
+        data["identification"][name] = exp["summary"]
+        write_json(out / "summary.json", data)
+        if stop():
+            break
+
+    tasks = []
+    for seed in seeds:
+        for name, sc in scenarios.items():
+            key = name if len(seeds) == 1 else f"{name}@seed{seed}"
+            sc = sc.with_seed(seed)
+            from dataclasses import replace
+
+            tasks.append((key, replace(sc, name=key)))
+    print(f"{len(tasks)} control runs on {args.workers} worker(s) ...", flush=True)
+    if not stop():
+        if args.workers == 1:
+            for key, sc in tasks:
+                _, summary = run_scenario(sc, out, stop=stop)
+                data["scenarios"][key] = summary
+                write_json(out / "summary.json", data)
+                print(f"  {key}: rmse_final {summary['rmse_final']}", flush=True)
+                if stop():
+                    break
+        else:
+            with ProcessPoolExecutor(max_workers=args.workers) as pool:
+                futures = [pool.submit(_run_one, (sc, out)) for _, sc in tasks]
+                for fut in futures:
+                    try:
+                        key, summary = fut.result()
+                    except Exception as exc:  # a worker killed by the signal
+                        if stop():
+                            break
+                        raise exc
+                    data["scenarios"][key] = summary
+                    write_json(out / "summary.json", data)
+                    print(f"  {key}: rmse_final {summary['rmse_final']}", flush=True)
+                    if stop():
+                        break
+    data["seconds"] = time.perf_counter() - started
+    data["complete"] = (not stop()) and len(data["scenarios"]) == len(tasks) and all(
+        s["status"] == "complete" for s in data["scenarios"].values())
+    if stop():
+        data["reason"] = stop()
+    write_json(out / "summary.json", data)
+    write_paper_report(out, data, scenarios, seeds)
+    _print_summary_table(data["scenarios"])
+    print(f"total {data['seconds']:.1f} s; wrote {out}/report.md")
+    return 0 if data["complete"] else (130 if stop() else 1)
+
+
+# ----------------------------------------------------------------------------------------- main
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="genfuzzy", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command", required=True)
+
+    sp = sub.add_parser("plant", help="simulate the arm for a voltage profile (CSV in, CSV out)")
+    sp.add_argument("input", help="CSV with columns time (s), voltage (V); each voltage holds until the next row")
+    sp.add_argument("output", help="CSV to write: time, voltage, theta, omega, current")
+    sp.add_argument("--dt", type=float, default=0.05, help="sample time (s), default 0.05")
+    sp.add_argument("--duration", type=float, default=None, help="s, default: the last time in the input")
+    sp.add_argument("--voltage-limit", type=float, default=None, help="saturation (V), default none")
+    sp.add_argument("--set", action="append", default=[], metavar="plant.FIELD=VALUE")
+    sp.set_defaults(func=_cmd_plant)
+
+    sp = sub.add_parser("identify", help="offline inverse identification (the paper's Figs. 6-9)")
+    sp.add_argument("--out", required=True)
+    sp.add_argument("--generations", type=int, default=1800)
+    sp.add_argument("--seed", type=int, default=0)
+    sp.add_argument("--preset", default="default", help="default or paper")
+    sp.add_argument("--mode", choices=("ga", "hybrid"), default=None, help="override the preset's mode")
+    sp.add_argument("--rules", type=int, default=None)
+    sp.set_defaults(func=_cmd_identify)
+
+    sp = sub.add_parser("run", help="run a scenario file (TOML)")
+    sp.add_argument("scenario")
+    sp.add_argument("--out", required=True)
+    sp.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    sp.set_defaults(func=_cmd_run)
+
+    sp = sub.add_parser("paper", help="reproduce the paper's experiments (Figs. 6-16) with our defaults")
+    sp.add_argument("--out", required=True)
+    sp.add_argument("--quick", action="store_true", help="short runs for tests")
+    sp.add_argument("--seed", type=int, default=0)
+    sp.add_argument("--seeds", default=None, help="START:STOP or a list: several seeds, median and worst")
+    sp.add_argument("--generations", type=int, default=None, help="identification generations (1800)")
+    sp.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
+    sp.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    sp.set_defaults(func=_cmd_paper)
+    return p
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except UsageError as exc:
+        print(f"genfuzzy {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,285 @@
+"""Experiments end to end: run, summarize and write results (time series, figures, summary).
+
+Everything here consumes the library's results; printing stays in the CLI. Files are written as
+they are produced, so a run that stops midway leaves what it made, and ``summary.json`` records
+whether each scenario completed.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from . import metrics, plots
+from .identification import (
+    IdentifierConfig,
+    identify,
+    regressor_rows,
+    regressor_targets,
+    valid_indices,
+    wrap_angle,
+)
+from .loop import ExcitationConfig, LoopConfig, RunResult, excitation_data, excitation_voltage, run_online
+from .plant import ArmParams
+from .scenarios import Scenario
+
+__all__ = [
+    "pose_output",
+    "summarize_run",
+    "write_timeseries",
+    "write_json",
+    "run_scenario",
+    "identification_experiment",
+    "settings_dict",
+]
+
+
+def write_json(path, data) -> None:
+    """Write JSON atomically (a reader never sees half a file)."""
+    path = Path(path)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2, default=_json_default, allow_nan=False) + "\n")
+    os.replace(tmp, path)
+
+
+def _json_default(obj):
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, (np.floating, np.integer)):
+        return obj.item()
+    if isinstance(obj, tuple):
+        return list(obj)
+    raise TypeError(f"not JSON serializable: {type(obj).__name__}")
+
+
+def _clean(value):
+    """Replace non-finite floats by None so the summary stays valid JSON."""
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    if isinstance(value, np.integer):
+        return int(value)
+    return value
+
+
+def pose_output(result: RunResult) -> np.ndarray:
+    """The plant angle as a pose relative to the reference: yr + wrap(theta - yr).
+
+    An arm that swung over the top and came round to the reference pose is at the reference
+    (theta and theta + 2 pi are the same pose); tracking metrics use this.
+    """
+    return result.yr + wrap_angle(result.theta - result.yr)
+
+
+def settings_dict(scenario: Scenario) -> dict:
+    loop = scenario.loop
+    ident = loop.identifier
+    return _clean(
+        {
+            "dt": loop.dt,
+            "duration": loop.duration,
+            "plant": asdict(loop.plant),
+            "disturbances": [{"time": d.time, **d.changes} for d in loop.disturbances],
+            "reference": {k: v for k, v in asdict(loop.reference).items() if not k.startswith("_")},
+            "identifier": {
+                "rules": ident.n_rules,
+                "y_lags": list(ident.regressor.y_lags),
+                "u_lags": list(ident.regressor.u_lags),
+                "coordinates": ident.regressor.coordinates,
+                "wrap": ident.regressor.wrap,
+                "mode": ident.mode,
+                "ridge": ident.ridge,
+                "init": ident.init,
+                "window": loop.window,
+                "generations_per_sample": loop.generations_per_sample,
+                "warm_generations": loop.warm_generations,
+            },
+            "ga": asdict(ident.ga),
+            "noise_std": loop.noise_std,
+            "voltage_limit": loop.voltage_limit,
+            "controller": loop.controller,
+        }
+    )
+
+
+def summarize_run(scenario: Scenario, result: RunResult) -> dict:
+    """The summary metrics of one run (see the README for the definitions)."""
+    loop = scenario.loop
+    period = loop.reference.period
+    times = [d.time for d in loop.disturbances]
+    summary = {"status": result.status, "status_sample": result.status_sample, "reason": result.reason}
+    try:
+        track = metrics.tracking_metrics(result.t, pose_output(result), result.yr, period, times)
+    except ValueError as exc:  # shorter than one period (an interrupted run)
+        track = {"rmse_nominal": None, "rmse_after_change": None, "rmse_final": None,
+                 "recovery_time_s": None, "period_rmse": [], "note": str(exc)}
+    volt = metrics.voltage_metrics(result.u_command, loop.voltage_limit)
+    summary.update(
+        {
+            "rmse_nominal": track["rmse_nominal"],
+            "rmse_after_change": track["rmse_after_change"],
+            "rmse_final": track["rmse_final"],
+            "recovery_time_s": track["recovery_time_s"],
+            "max_abs_voltage": volt["max_abs_voltage"],
+            "saturated_samples": volt["saturated_samples"],
+            "unfired_samples": int(np.count_nonzero(result.unfired)),
+            "ms_per_sample": result.ms_per_sample,
+            "real_time_ratio": (loop.dt * 1e3) / result.ms_per_sample if result.ms_per_sample > 0 else None,
+            "samples": result.n,
+            "seconds": result.seconds,
+            "period_rmse": track.get("period_rmse"),
+            "full_turns": int(np.round(np.max(np.abs(result.theta - result.yr)) / (2 * np.pi)))
+            if result.n else 0,
+            "warm_start": result.warm_start,
+            "seed": scenario.seed,
+            "settings": settings_dict(scenario),
+        }
+    )
+    return _clean(summary)
+
+
+def write_timeseries(path, result: RunResult) -> None:
+    """CSV: time, reference input, reference output, measured and true angle, voltage, cost..."""
+    path = Path(path)
+    tmp = path.with_suffix(".tmp")
+    with open(tmp, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["time", "reference_input", "reference_output", "angle_measured", "angle",
+                    "voltage", "voltage_command", "best_cost", "unfired", "mass"])
+        for row in zip(result.t, result.r, result.yr, result.y, result.theta, result.u,
+                       result.u_command, result.best_cost, result.unfired.astype(int), result.mass,
+                       strict=True):
+            w.writerow([f"{v:.10g}" if isinstance(v, float) else v for v in map(_py, row)])
+    os.replace(tmp, path)
+
+
+def _py(v):
+    return v.item() if isinstance(v, np.generic) else v
+
+
+def run_scenario(scenario: Scenario, out_dir=None, *, callback=None, stop=None, figures=True):
+    """Run one scenario; write ``<name>.csv`` and figures to ``out_dir`` if given.
+
+    Returns ``(result, summary)``.
+    """
+    result = run_online(scenario.loop, scenario.seed, callback=callback, stop=stop)
+    summary = summarize_run(scenario, result)
+    if out_dir is not None:
+        out_dir = Path(out_dir)
+        write_timeseries(out_dir / f"{scenario.name}.csv", result)
+        if figures and result.n > 1:
+            scenario_figures(scenario, result, out_dir)
+    return result, summary
+
+
+def scenario_figures(scenario: Scenario, result: RunResult, out_dir) -> list:
+    """The whole run, and for a disturbance the period right after it and the last period."""
+    out_dir = Path(out_dir)
+    loop = scenario.loop
+    period = loop.reference.period
+    files = [plots.plot_tracking(result, out_dir / f"{scenario.name}.png",
+                                 title=f"{scenario.name}: whole run", disturbances=loop.disturbances)]
+    if loop.disturbances and result.n:
+        d = loop.disturbances[0]
+        files.append(plots.plot_tracking(
+            result, out_dir / f"{scenario.name}-after-change.png",
+            title=f"{scenario.name}: immediately after the change at t = {d.time:g} s",
+            t0=d.time - period / 4, t1=d.time + period * 1.25, disturbances=loop.disturbances))
+        t_end = result.t[-1]
+        files.append(plots.plot_tracking(
+            result, out_dir / f"{scenario.name}-converged.png",
+            title=f"{scenario.name}: after re-convergence (last period)",
+            t0=t_end - period, t1=t_end, disturbances=()))
+    return files
+
+
+def identification_experiment(
+    config: IdentifierConfig,
+    *,
+    seed: int,
+    generations: int,
+    dt: float = 0.05,
+    plant: ArmParams | None = None,
+    excitation: ExcitationConfig | None = None,
+    snapshot_at=(5, 20),
+    callback=None,
+):
+    """Offline inverse identification on excitation data, validated on fresh data (Figs. 6-9).
+
+    Returns a dict with the training/validation data, the result and the summary metrics.
+    """
+    plant = plant or ArmParams()
+    excitation = excitation or ExcitationConfig()
+    rng = np.random.default_rng(seed)
+    train_rng, val_rng, ga_rng = rng.spawn(3)
+    spec = config.regressor
+
+    def data(r):
+        u = excitation_voltage(excitation, dt, r)
+        y = excitation_data(plant, dt, u)
+        k = valid_indices(y.size, spec)
+        return regressor_rows(y, u, k, spec, dt), regressor_targets(u, k), k * dt
+
+    X, t, time_train = data(train_rng)
+    Xv, tv, time_val = data(val_rng)
+    started = time.perf_counter()
+    result = identify(X, t, config, ga_rng, generations, snapshot_at=snapshot_at, callback=callback)
+    seconds = time.perf_counter() - started
+    fit = result.system(X)
+    fit_val = result.system(Xv)
+    train_rmse = float(np.sqrt(np.mean((fit - t) ** 2)))
+    val_rmse = float(np.sqrt(np.mean((fit_val - tv) ** 2)))
+    summary = {
+        "train_rmse": train_rmse,
+        "train_nrmse": train_rmse / float(np.std(t)),
+        "validation_rmse": val_rmse,
+        "validation_nrmse": val_rmse / float(np.std(tv)),
+        "generations": generations,
+        "seconds": seconds,
+        "ms_per_generation": 1e3 * seconds / max(generations, 1),
+        "seed": seed,
+        "train_samples": int(t.size),
+        "validation_samples": int(tv.size),
+        "train_unfired": result.unfired,
+        "mode": config.mode,
+        "rules": config.n_rules,
+        "regressor": {"y_lags": list(spec.y_lags), "u_lags": list(spec.u_lags),
+                      "coordinates": spec.coordinates},
+        "target_std_V": float(np.std(t)),
+    }
+    return {"X": X, "t": t, "time": time_train, "Xv": Xv, "tv": tv, "time_val": time_val,
+            "result": result, "summary": _clean(summary)}
+
+
+def write_identification(exp: dict, config: IdentifierConfig, out_dir, *, prefix: str = "identification"):
+    """Figures 6-9, the saved best model and the summary of an identification experiment."""
+    from . import fuzzy
+
+    out_dir = Path(out_dir)
+    result = exp["result"]
+    X, t, tt = exp["X"], exp["t"], exp["time"]
+    files = []
+    gens = sorted(g for g in result.snapshots if g > 0)
+    for g in gens:
+        c, w, y = fuzzy.decode(result.snapshots[g], config.n_rules, config.n_inputs)
+        sys_g = fuzzy.FuzzySystem(centers=c, widths=w, outputs=y, input_offset=result.scaling.offset,
+                                  input_scale=result.scaling.scale)
+        files.append(plots.plot_identification_snapshot(
+            tt, t, sys_g(X), g, out_dir / f"{prefix}-gen{g}.png",
+            title_extra=f" (training data, MSE {np.mean((sys_g(X) - t) ** 2):.3g} V$^2$)"))
+    files.append(plots.plot_identification_snapshot(
+        exp["time_val"], exp["tv"], result.system(exp["Xv"]), gens[-1] if gens else 0,
+        out_dir / f"{prefix}-validation.png", title_extra=" (fresh validation data)"))
+    files.append(plots.plot_cost_history({"best cost": result.best_cost}, out_dir / f"{prefix}-cost.png"))
+    result.system.save(out_dir / f"{prefix}-model.json")
+    return files

@@ -1,0 +1,512 @@
+"""Series-parallel inverse identification (paper Sections V, VI and VIII).
+
+The one place that knows the time indices. A regressor row for measurement index ``k`` holds
+
+    y(k - j) for j in y_lags,   u(k - j) for j in u_lags,    target u(k - 1),
+
+so the paper's equation (10) is ``y_lags = (0, 1, 2, 3)``, ``u_lags = (2, 3)``. The inverse
+controller (equation 12) calls the same :func:`regressor_rows` with the reference-model output in
+place of ``y`` and ``k + 1`` in place of ``k``; its "target" is then the voltage u(k) to apply, so
+identifier and controller can never disagree on time indices.
+
+``coordinates = "differences"`` (beyond the paper) replaces the output lags by the angle and its
+backward differences divided by dt, dt**2, dt**3 (rad, rad/s, rad/s^2, rad/s^3): the same
+information, but in the coordinates in which the continuous inverse (equation 1) is nearly linear,
+so axis-aligned triangular rules resolve it with far fewer rules.
+
+The identifier's cost is the mean squared error between its output and the target over the data
+(Section VIII). In ``mode = "hybrid"`` (beyond the paper) the output centers, which the model is
+linear in, are solved by ridge-regularized least squares for every chromosome while the GA searches
+centers and widths.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from . import fuzzy
+from .genetic import GAConfig, GAState, ask, init_state, reevaluate, tell
+
+__all__ = [
+    "RegressorSpec",
+    "PAPER_REGRESSOR",
+    "DEFAULT_REGRESSOR",
+    "InputScaling",
+    "IdentifierConfig",
+    "regressor_rows",
+    "regressor_targets",
+    "valid_indices",
+    "fit_scaling",
+    "gene_bounds",
+    "initial_population",
+    "evaluate_genes",
+    "Identifier",
+    "IdentificationResult",
+    "identify",
+    "least_squares_outputs",
+    "wrap_angle",
+]
+
+
+def wrap_angle(theta):
+    """Wrap an angle (rad) into [-pi, pi)."""
+    return (np.asarray(theta) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+@dataclass(frozen=True)
+class RegressorSpec:
+    """Which lags the inverse model sees and in which coordinates.
+
+    Attributes
+    ----------
+    y_lags : tuple of int
+        Output lags j >= 0 (y(k - j)). For ``coordinates = "differences"`` they must be 0..m.
+    u_lags : tuple of int
+        Input lags j >= 2 (u(k - j)); j = 1 would be the target itself. Empty: outputs only.
+    coordinates : {"lags", "differences"}
+    wrap : bool
+        Wrap the angle input into [-pi, pi) (differences are taken on the unwrapped angle), so
+        that a full turn of the arm does not move the model's inputs out of range.
+    """
+
+    y_lags: tuple = (0, 1, 2, 3)
+    u_lags: tuple = (2, 3)
+    coordinates: str = "lags"
+    wrap: bool = False
+
+    def __post_init__(self):
+        object.__setattr__(self, "y_lags", tuple(self.y_lags))
+        object.__setattr__(self, "u_lags", tuple(self.u_lags))
+        for name, lags, low in (("y_lags", self.y_lags, 0), ("u_lags", self.u_lags, 2)):
+            if any(isinstance(j, bool) or not isinstance(j, int) or j < low or j > 50 for j in lags):
+                raise ValueError(f"identifier.{name} must be integers in [{low}, 50], got {list(lags)!r}")
+            if len(set(lags)) != len(lags):
+                raise ValueError(f"identifier.{name} must not repeat a lag, got {list(lags)!r}")
+        if not self.y_lags:
+            raise ValueError("identifier.y_lags must hold at least one lag")
+        if self.coordinates not in ("lags", "differences"):
+            raise ValueError(
+                f"identifier.coordinates must be 'lags' or 'differences', got {self.coordinates!r}"
+            )
+        if self.coordinates == "differences" and self.y_lags != tuple(range(len(self.y_lags))):
+            raise ValueError(
+                "identifier.y_lags must be 0, 1, ..., m when identifier.coordinates = 'differences', "
+                f"got {list(self.y_lags)!r}"
+            )
+
+    @property
+    def n_inputs(self) -> int:
+        return len(self.y_lags) + len(self.u_lags)
+
+    @property
+    def max_lag(self) -> int:
+        return max(self.y_lags + self.u_lags)
+
+    def input_names(self) -> tuple:
+        if self.coordinates == "lags":
+            ys = tuple("y(k)" if j == 0 else f"y(k-{j})" for j in self.y_lags)
+        else:
+            ys = ("theta", "dtheta", "d2theta", "d3theta", "d4theta", "d5theta")[: len(self.y_lags)]
+            ys = ys + tuple(f"d{j}theta" for j in range(6, len(self.y_lags)))
+        return ys + tuple(f"u(k-{j})" for j in self.u_lags)
+
+
+#: The paper's equation (10): y(k..k-3), u(k-2), u(k-3) -> u(k-1), in raw lags.
+PAPER_REGRESSOR = RegressorSpec((0, 1, 2, 3), (2, 3), "lags", wrap=False)
+#: Outputs only (READING-NOTES section 5), in difference coordinates, angle wrapped.
+DEFAULT_REGRESSOR = RegressorSpec((0, 1, 2, 3), (), "differences", wrap=True)
+
+
+def valid_indices(n_samples: int, spec: RegressorSpec) -> np.ndarray:
+    """Measurement indices k for which a full row exists in sequences of length ``n_samples``."""
+    return np.arange(max(spec.max_lag, 1), n_samples)
+
+
+def regressor_rows(y: np.ndarray, u: np.ndarray, k, spec: RegressorSpec, dt: float) -> np.ndarray:
+    """Regressor rows for measurement indices ``k`` (the one function identifier and controller share).
+
+    Parameters
+    ----------
+    y : (T,) ndarray
+        Output sequence (rad), ``y[i]`` = y(i). The controller passes the reference-model output.
+    u : (T,) ndarray
+        Input sequence (V), ``u[i]`` = u(i); only ``u[k - j]`` for j in ``u_lags`` (>= 2) is read.
+    k : int or (M,) int ndarray
+        Measurement indices; every ``k - max_lag >= 0``.
+    dt : float
+        Sample time (s), for difference coordinates.
+
+    Returns
+    -------
+    (M, n) ndarray (or (n,) for a scalar k)
+    """
+    scalar = np.ndim(k) == 0
+    k = np.atleast_1d(np.asarray(k, dtype=np.int64))
+    y = np.asarray(y, dtype=float)
+    u = np.asarray(u, dtype=float)
+    cols = []
+    if spec.coordinates == "lags":
+        for j in spec.y_lags:
+            value = y[k - j]
+            cols.append(wrap_angle(value) if spec.wrap and j == 0 else value)
+    else:
+        lagged = [y[k - j] for j in spec.y_lags]  # y(k), y(k-1), ...
+        diff = lagged
+        for order in range(len(spec.y_lags)):
+            column = diff[0]
+            if order == 0:
+                column = wrap_angle(column) if spec.wrap else column
+            else:
+                column = column / dt**order
+            cols.append(column)
+            diff = [diff[i] - diff[i + 1] for i in range(len(diff) - 1)]
+    for j in spec.u_lags:
+        cols.append(u[k - j])
+    rows = np.stack(cols, axis=-1)
+    return rows[0] if scalar else rows
+
+
+def regressor_targets(u: np.ndarray, k) -> np.ndarray:
+    """The identifier's target u(k - 1) for measurement indices ``k``."""
+    return np.asarray(u, dtype=float)[np.asarray(k) - 1]
+
+
+@dataclass(frozen=True)
+class InputScaling:
+    """Affine input normalization x_n = (x - offset) / scale (per input), fixed once fitted."""
+
+    offset: np.ndarray
+    scale: np.ndarray
+
+    def apply(self, x: np.ndarray) -> np.ndarray:
+        return (np.asarray(x, dtype=float) - self.offset) / self.scale
+
+
+def fit_scaling(X: np.ndarray, margin: float = 0.1) -> InputScaling:
+    """Map each input's range over ``X`` (with ``margin`` of the range added each side) to [0, 1]."""
+    X = np.asarray(X, dtype=float)
+    lo, hi = X.min(axis=0), X.max(axis=0)
+    span = np.where(hi - lo > 1e-12, hi - lo, 1.0)
+    return InputScaling(offset=lo - margin * span, scale=span * (1.0 + 2.0 * margin))
+
+
+@dataclass(frozen=True)
+class IdentifierConfig:
+    """Settings of the genetic-fuzzy inverse identifier.
+
+    Attributes
+    ----------
+    n_rules : int
+        R, number of rules (paper: 60).
+    regressor : RegressorSpec
+    ga : GAConfig
+    mode : {"ga", "hybrid"}
+        ``ga``: the GA searches every gene (paper). ``hybrid``: output centers by ridge least
+        squares for every chromosome, the GA searches centers and widths.
+    ridge : float
+        Hybrid only: weight of the pull of each output center toward its current value, relative
+        to the mean firing mass; keeps rules the data does not reach where they were.
+    init : {"diagonal", "data", "grid"}
+        Initial rule centers. ``diagonal``: the paper's "60 equally spaced membership functions",
+        rule L at the same equally spaced position on every (normalized) input. ``data``: rule L
+        at the L-th of R equally spaced samples of the training data. ``grid``: Latin-hypercube-like
+        equally spaced positions, an independent permutation per input.
+    init_width : float
+        Initial full base width w of every membership (normalized input units).
+    center_sigma, width_sigma : float
+        Mutation step for centers and widths (normalized input units).
+    output_sigma : float
+        Mutation step for output centers, as a fraction of the target's standard deviation.
+    min_width, max_width : float
+        Bounds that keep widths positive after crossover and mutation.
+    """
+
+    n_rules: int = 60
+    regressor: RegressorSpec = field(default_factory=lambda: DEFAULT_REGRESSOR)
+    ga: GAConfig = field(default_factory=GAConfig.default)
+    mode: str = "hybrid"
+    ridge: float = 1e-3
+    init: str = "data"
+    init_width: float = 0.5
+    center_sigma: float = 0.02
+    width_sigma: float = 0.02
+    output_sigma: float = 0.05
+    min_width: float = 0.02
+    max_width: float = 4.0
+
+    def __post_init__(self):
+        if isinstance(self.n_rules, bool) or not isinstance(self.n_rules, int) or not 1 <= self.n_rules <= 2000:
+            raise ValueError(f"identifier.rules must be an integer in [1, 2000], got {self.n_rules!r}")
+        if self.mode not in ("ga", "hybrid"):
+            raise ValueError(f"identifier.mode must be 'ga' or 'hybrid', got {self.mode!r}")
+        if self.init not in ("diagonal", "data", "grid"):
+            raise ValueError(f"identifier.init must be 'diagonal', 'data' or 'grid', got {self.init!r}")
+        for name in ("ridge", "init_width", "center_sigma", "width_sigma", "output_sigma", "min_width",
+                     "max_width"):
+            value = getattr(self, name)
+            positive = name not in ("ridge", "center_sigma", "width_sigma", "output_sigma")
+            bad = isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value)
+            if bad or value < 0 or (positive and value == 0) or value > 1e6:
+                rng = "(0, 1e6]" if positive else "[0, 1e6]"
+                raise ValueError(f"identifier.{name} must be a finite number in {rng}, got {value!r}")
+        if self.min_width >= self.max_width:
+            raise ValueError(
+                f"identifier.min_width ({self.min_width}) must be below identifier.max_width ({self.max_width})"
+            )
+
+    @classmethod
+    def paper(cls) -> IdentifierConfig:
+        """The paper's configuration: its regressor, pure GA, its GA preset, diagonal initial rules."""
+        return cls(regressor=PAPER_REGRESSOR, ga=GAConfig.paper(), mode="ga", init="diagonal")
+
+    @property
+    def n_inputs(self) -> int:
+        return self.regressor.n_inputs
+
+    @property
+    def n_genes(self) -> int:
+        return fuzzy.n_genes(self.n_rules, self.n_inputs)
+
+
+def gene_bounds(config: IdentifierConfig, target_scale: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-gene mutation step, lower and upper bounds for the layout of :func:`fuzzy.encode`.
+
+    Centers may leave [0, 1] by half a unit; widths stay in [min_width, max_width]; output centers
+    are unbounded (their scale is the target's, ``target_scale`` volts, for the mutation step).
+    """
+    R, n = config.n_rules, config.n_inputs
+    rn = R * n
+    sigma = np.concatenate(
+        [
+            np.full(rn, config.center_sigma),
+            np.full(rn, config.width_sigma),
+            np.full(R, config.output_sigma * target_scale),
+        ]
+    )
+    lower = np.concatenate([np.full(rn, -0.5), np.full(rn, config.min_width), np.full(R, -np.inf)])
+    upper = np.concatenate([np.full(rn, 1.5), np.full(rn, config.max_width), np.full(R, np.inf)])
+    return sigma, lower, upper
+
+
+def initial_population(
+    config: IdentifierConfig, Xn: np.ndarray, t: np.ndarray, rng: np.random.Generator
+) -> np.ndarray:
+    """Initial genes (P, G): R rules placed by ``config.init``, jittered across the population.
+
+    The first chromosome is the unjittered arrangement; the others add small Gaussian noise to
+    centers (0.02), widths (5 %) and output centers (5 % of the target's spread) so the GA has
+    diversity to select from.
+    """
+    P, R, n = config.ga.population, config.n_rules, config.n_inputs
+    N = Xn.shape[0]
+    pos = np.linspace(0.0, 1.0, R) if R > 1 else np.array([0.5])
+    if config.init == "diagonal":
+        centers = np.repeat(pos[:, None], n, axis=1)
+    elif config.init == "data":
+        idx = np.linspace(0, N - 1, R).round().astype(np.int64)
+        centers = Xn[idx].copy()
+    else:
+        perm_rng = np.random.default_rng(rng.integers(2**63))
+        centers = np.stack([perm_rng.permutation(pos) for _ in range(n)], axis=1)
+    widths = np.full((R, n), config.init_width)
+    # Output centers: the mean target among the samples nearest each rule's center (a data-driven
+    # start for the paper's "equally spaced" rules); the mean of all targets where none is near.
+    d = np.abs(Xn[None, :, :] - centers[:, None, :]).max(axis=-1)  # (R, N)
+    near = d <= np.maximum(np.partition(d, min(9, N - 1), axis=1)[:, min(9, N - 1)], 1e-12)[:, None]
+    outputs = np.array([t[mask].mean() if mask.any() else t.mean() for mask in near])
+    spread = float(np.std(t)) or 1.0
+    c = centers[None] + rng.normal(0.0, 0.02, (P, R, n))
+    w = widths[None] * (1.0 + rng.normal(0.0, 0.05, (P, R, n)))
+    y = outputs[None] + rng.normal(0.0, 0.05 * spread, (P, R))
+    c[0], w[0], y[0] = centers, widths, outputs
+    genes = fuzzy.encode(c, np.clip(w, config.min_width, config.max_width), y)
+    return genes
+
+
+def least_squares_outputs(
+    phi: np.ndarray, t: np.ndarray, prior: np.ndarray, ridge: float
+) -> np.ndarray:
+    """Output centers minimizing ||phi y - t||^2 + lam ||y - prior||^2 for every chromosome.
+
+    Parameters
+    ----------
+    phi : (P, N, R) ndarray
+        Normalized firing strengths (rows sum to 1).
+    t : (N,) ndarray
+    prior : (P, R) ndarray
+        Current output centers; rules the data does not reach stay near them.
+    ridge : float
+        lam = ridge * N / R (scaled so the setting does not depend on window length or rules).
+    """
+    P, N, R = phi.shape
+    lam = ridge * N / R + 1e-12
+    gram = np.einsum("pnr,pns->prs", phi, phi)
+    gram[:, np.arange(R), np.arange(R)] += lam
+    rhs = np.einsum("pnr,n->pr", phi, t) + lam * prior
+    return np.linalg.solve(gram, rhs[..., None])[..., 0]
+
+
+def evaluate_genes(
+    genes: np.ndarray, Xn: np.ndarray, t: np.ndarray, config: IdentifierConfig
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Cost (MSE, V^2) of every chromosome on normalized rows ``Xn`` with targets ``t``.
+
+    Returns
+    -------
+    cost : (P,) ndarray
+    genes : (P, G) ndarray
+        The genes, with output centers replaced by their least-squares values in hybrid mode.
+    unfired : (P,) int ndarray
+        Samples where no rule of the chromosome fired (the fuzzy fallback was used).
+    """
+    R, n = config.n_rules, config.n_inputs
+    c, w, y = fuzzy.decode(genes, R, n)
+    if config.mode == "hybrid":
+        phi = fuzzy.firing_matrix(c, w, Xn)
+        y = least_squares_outputs(phi, t, y, config.ridge)
+        genes = fuzzy.encode(c, w, y)
+    cost, unfired = fuzzy.population_cost(c, w, y, Xn, t)
+    cost = np.where(np.isfinite(cost), cost, np.inf)
+    return cost, genes, unfired
+
+
+@dataclass(frozen=True)
+class IdentificationResult:
+    """Outcome of an offline identification run.
+
+    Attributes
+    ----------
+    system : fuzzy.FuzzySystem
+        The best chromosome, with its input scaling.
+    best_cost : (G + 1,) ndarray
+        Best cost (V^2) after 0, 1, ..., G generations (Fig. 9).
+    snapshots : dict
+        Generation -> best genes at that generation (Figs. 6-8).
+    state : GAState
+    scaling : InputScaling
+    """
+
+    system: fuzzy.FuzzySystem
+    best_cost: np.ndarray
+    snapshots: dict
+    state: GAState
+    scaling: InputScaling
+    unfired: int
+
+
+class Identifier:
+    """The genetic-fuzzy inverse identifier: a GA population over fuzzy systems and its data.
+
+    It owns the population state; the data (rows and targets) are passed to every call, so the
+    same object serves offline identification and the online sliding window.
+    """
+
+    def __init__(self, config: IdentifierConfig, scaling: InputScaling, state: GAState):
+        self.config = config
+        self.scaling = scaling
+        self.state = state
+
+    @classmethod
+    def create(
+        cls,
+        config: IdentifierConfig,
+        X: np.ndarray,
+        t: np.ndarray,
+        rng: np.random.Generator,
+        scaling: InputScaling | None = None,
+    ) -> Identifier:
+        """Initial population on data rows ``X`` (physical units) and targets ``t``."""
+        scaling = scaling or fit_scaling(X)
+        Xn = scaling.apply(X)
+        genes = initial_population(config, Xn, t, rng)
+        sigma, lower, upper = gene_bounds(config, float(np.std(t)) or 1.0)
+        cost, genes, _ = evaluate_genes(genes, Xn, t, config)
+        state = init_state(genes, cost, config.ga, sigma=sigma, lower=lower, upper=upper)
+        return cls(config, scaling, state)
+
+    def generation(self, Xn: np.ndarray, t: np.ndarray, rng: np.random.Generator, *, moved: bool) -> int:
+        """One GA generation on normalized data; returns unfired samples of the best chromosome.
+
+        With ``moved`` (the online window moved since the last call), the survivors (the elite
+        the generation keeps) are re-evaluated on the new data first; the population members about
+        to be replaced are not, their stale costs only weigh the selection of parents.
+        """
+        cfg = self.config
+        state = self.state
+        children = ask(state, cfg.ga, rng)
+        if moved:
+            elite = np.argsort(state.cost, kind="stable")[: cfg.ga.elite]
+            cost_e, genes_e, _ = evaluate_genes(state.genes[elite], Xn, t, cfg)
+            cost = np.full(state.cost.shape, np.inf)
+            cost[elite] = cost_e
+            genes = state.genes.copy()
+            genes[elite] = genes_e
+            state = reevaluate(replace(state, genes=genes), cost)
+        cost_c, children, _ = evaluate_genes(children, Xn, t, cfg)
+        self.state = tell(state, children, cost_c, cfg.ga)
+        return 0
+
+    def best_system(self) -> fuzzy.FuzzySystem:
+        c, w, y = fuzzy.decode(self.state.best_genes, self.config.n_rules, self.config.n_inputs)
+        return fuzzy.FuzzySystem(
+            centers=c,
+            widths=w,
+            outputs=y,
+            input_offset=self.scaling.offset,
+            input_scale=self.scaling.scale,
+            input_names=self.config.regressor.input_names(),
+            output_name="u(k-1)",
+        )
+
+
+def identify(
+    X: np.ndarray,
+    t: np.ndarray,
+    config: IdentifierConfig,
+    rng,
+    generations: int,
+    *,
+    snapshot_at=(5, 20),
+    scaling: InputScaling | None = None,
+    callback=None,
+) -> IdentificationResult:
+    """Offline identification on fixed data for ``generations`` generations.
+
+    Parameters
+    ----------
+    X : (N, n) ndarray
+        Regressor rows (physical units), e.g. from :func:`regressor_rows`.
+    t : (N,) ndarray
+        Targets u(k - 1) (V).
+    rng : seed or numpy.random.Generator
+    callback : callable(generation, best_cost) or None
+        Progress reporting (the library never prints).
+    """
+    rng = np.random.default_rng(rng)
+    init_rng, ga_rng = rng.spawn(2)
+    ident = Identifier.create(config, X, t, init_rng, scaling)
+    Xn = ident.scaling.apply(X)
+    best = np.empty(generations + 1)
+    best[0] = ident.state.best_cost
+    snapshots = {0: ident.state.best_genes.copy()}
+    wanted = set(snapshot_at) | {generations}
+    for g in range(1, generations + 1):
+        ident.generation(Xn, t, ga_rng, moved=False)
+        best[g] = ident.state.best_cost
+        if g in wanted:
+            snapshots[g] = ident.state.best_genes.copy()
+        if callback is not None:
+            callback(g, best[g])
+    system = ident.best_system()
+    _, unfired = system.evaluate(X, return_unfired=True)
+    return IdentificationResult(
+        system=system,
+        best_cost=best,
+        snapshots=snapshots,
+        state=ident.state,
+        scaling=ident.scaling,
+        unfired=int(np.count_nonzero(unfired)),
+    )

@@ -1,0 +1,410 @@
+"""The online genetic-fuzzy inverse control loop (paper Section VII, Fig. 4).
+
+Every sample k:
+
+1. measure the arm, y(k) = theta(k) + noise (the noise has its own random stream);
+2. push the regressor row of index k (inputs from y(k..), u(k-2..), target u(k-1)) into the
+   identifier's sliding window (a ring buffer of ``window`` rows);
+3. run ``generations_per_sample`` GA generations on the window (the survivors are re-evaluated,
+   since the window moved);
+4. copy the identifier's best chromosome into the controller and compute
+   u(k) = f(yr(k+1), yr(k), ..., u(k-1), ...) with the same regressor function (equation 12);
+5. apply u(k) (clipped to the voltage limit, if any) for one sample under zero-order hold.
+
+Load changes replace plant parameters at scheduled times. The controller can also be a baseline
+(PID, the exact-model inverse) running through the same loop, scenarios and metrics.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from . import plant as plant_mod
+from .identification import (
+    Identifier,
+    IdentifierConfig,
+    fit_scaling,
+    identify,
+    regressor_rows,
+    regressor_targets,
+    valid_indices,
+)
+from .plant import ArmParams, PlantDivergenceError, SingleLinkArm
+from .reference import ReferenceConfig, reference_derivatives, reference_trajectory
+
+__all__ = [
+    "Disturbance",
+    "ExcitationConfig",
+    "LoopConfig",
+    "RunResult",
+    "excitation_voltage",
+    "excitation_data",
+    "warm_start",
+    "run_online",
+]
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """At ``time`` (s) the plant parameters named in ``changes`` take new values (a load change)."""
+
+    time: float
+    changes: dict
+
+    def apply(self, params: ArmParams) -> ArmParams:
+        return replace(params, **self.changes)
+
+
+@dataclass(frozen=True)
+class ExcitationConfig:
+    """The open-loop voltage that excites the arm for offline identification (the warm start).
+
+    Random voltage levels, uniform in [-level, level] V, each held for a random time in
+    [hold_min, hold_max] s, smoothed by the critically damped filter (a/(s+a))**3 with
+    a = ``smoothing`` rad/s so that the voltage, like a tracking controller's, has no jumps. With
+    the default +-18 V at 2 kg (18 V holds 1.16 rad) the arm stays in about +-1.5 rad, the
+    working range of the +-1 rad reference.
+    """
+
+    level: float = 18.0  # V
+    hold_min: float = 1.0  # s
+    hold_max: float = 3.0  # s
+    smoothing: float = 3.0  # rad/s
+    duration: float = 60.0  # s
+
+
+def excitation_voltage(config: ExcitationConfig, dt: float, rng: np.random.Generator) -> np.ndarray:
+    """Voltage samples (V) of the excitation signal for ``config.duration`` seconds."""
+    from .reference import reference_model_output
+
+    n = int(round(config.duration / dt))
+    holds = []
+    total = 0.0
+    while total < config.duration:
+        h = rng.uniform(config.hold_min, config.hold_max)
+        holds.append(h)
+        total += h
+    levels = rng.uniform(-config.level, config.level, len(holds))
+    edges = np.cumsum(holds)
+    t = np.arange(n) * dt
+    raw = levels[np.searchsorted(edges, t, side="right").clip(0, len(levels) - 1)]
+    return reference_model_output(raw, dt, config.smoothing, 3)[1:]
+
+
+def excitation_data(params: ArmParams, dt: float, voltages: np.ndarray) -> np.ndarray:
+    """Angles y(0..N-1) of the arm from rest driven by ``voltages`` (u(k) applied after y(k))."""
+    states = plant_mod.simulate(params, dt, voltages)
+    return states[:-1, 0]
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    """Everything an online run needs besides the random seed.
+
+    Attributes
+    ----------
+    dt : float
+        Sample time (s).
+    duration : float
+        Length of the run (s).
+    plant : ArmParams
+        Plant parameters at the start.
+    disturbances : tuple of Disturbance
+    reference : ReferenceConfig
+    identifier : IdentifierConfig
+    window : int
+        Rows in the identifier's sliding window (W).
+    generations_per_sample : int
+        GA generations per sample online (0 freezes the identifier: no online learning).
+    warm_generations : int
+        Offline generations on excitation data before the loop starts (0: no warm start; the
+        controller then starts from the untrained initial population).
+    excitation : ExcitationConfig
+    noise_std : float
+        Measurement noise (rad, standard deviation of Gaussian noise on the measured angle).
+    voltage_limit : float or None
+        Saturation of the applied voltage (V).
+    controller : {"fuzzy", "pid", "exact"}
+        ``fuzzy``: the genetic-fuzzy inverse controller (the paper). ``pid``: a PID baseline
+        (gains ``pid_gains``). ``exact``: the exact-model inverse, equation (1) with the true
+        parameters and the reference model's exact derivatives (an upper bound).
+    pid_gains : tuple of float
+        (Kp V/rad, Ki V/(rad s), Kd V s/rad) for ``controller = "pid"``.
+    angle_bound : float
+        |theta| beyond which the plant is declared diverged (rad).
+    """
+
+    dt: float = 0.05
+    duration: float = 200.0
+    plant: ArmParams = field(default_factory=ArmParams)
+    disturbances: tuple = ()
+    reference: ReferenceConfig = field(default_factory=ReferenceConfig)
+    identifier: IdentifierConfig = field(default_factory=IdentifierConfig)
+    window: int = 400
+    generations_per_sample: int = 1
+    warm_generations: int = 300
+    excitation: ExcitationConfig = field(default_factory=ExcitationConfig)
+    noise_std: float = 0.0
+    voltage_limit: float | None = None
+    controller: str = "fuzzy"
+    pid_gains: tuple = (60.0, 30.0, 12.0)
+    angle_bound: float = 1e4
+
+    @property
+    def n_samples(self) -> int:
+        return int(round(self.duration / self.dt))
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """Time series and status of one online run (arrays of length ``n`` = samples completed).
+
+    ``y`` is the measured angle, ``theta`` the true one, ``yr`` the reference-model output, ``r``
+    the reference input, ``u`` the applied voltage, ``u_command`` the controller's output before
+    saturation, ``best_cost`` the identifier's best cost after each sample (V^2), ``unfired``
+    whether the controller's rules all failed to fire at that sample (fallback used), ``mass``
+    the plant mass in force.
+    """
+
+    t: np.ndarray
+    y: np.ndarray
+    theta: np.ndarray
+    yr: np.ndarray
+    r: np.ndarray
+    u: np.ndarray
+    u_command: np.ndarray
+    best_cost: np.ndarray
+    unfired: np.ndarray
+    mass: np.ndarray
+    status: str
+    status_sample: int | None
+    reason: str
+    seconds: float
+    loop_seconds: float
+    warm_start: dict
+
+    @property
+    def n(self) -> int:
+        return int(self.t.size)
+
+    @property
+    def ms_per_sample(self) -> float:
+        return 1e3 * self.loop_seconds / max(self.n, 1)
+
+
+def warm_start(config: LoopConfig, rng: np.random.Generator, scaling_rows: np.ndarray | None = None):
+    """Offline identification on excitation data: the identifier the online loop starts from.
+
+    Returns the :class:`Identifier` (whole population) and a dict describing the warm start.
+    """
+    ident_cfg = config.identifier
+    spec = ident_cfg.regressor
+    ex_rng, id_rng = rng.spawn(2)
+    u = excitation_voltage(config.excitation, config.dt, ex_rng)
+    y = excitation_data(config.plant, config.dt, u)
+    k = valid_indices(y.size, spec)
+    X = regressor_rows(y, u, k, spec, config.dt)
+    t = regressor_targets(u, k)
+    rows = X if scaling_rows is None else np.concatenate([X, scaling_rows])
+    scaling = fit_scaling(rows)
+    if config.warm_generations > 0:
+        result = identify(X, t, ident_cfg, id_rng, config.warm_generations, scaling=scaling, snapshot_at=())
+        ident = Identifier(ident_cfg, scaling, result.state)
+        info = {
+            "generations": config.warm_generations,
+            "best_cost": float(result.best_cost[-1]),
+            "rmse": float(math.sqrt(result.best_cost[-1])),
+            "target_std": float(np.std(t)),
+        }
+    else:
+        ident = Identifier.create(ident_cfg, X, t, id_rng, scaling)
+        info = {"generations": 0, "best_cost": float(ident.state.best_cost), "target_std": float(np.std(t))}
+    info["nrmse"] = float(math.sqrt(info["best_cost"]) / (np.std(t) or 1.0))
+    return ident, info
+
+
+class _Window:
+    """Ring buffer of the last ``size`` normalized regressor rows and their targets."""
+
+    def __init__(self, size: int, n_inputs: int):
+        self.X = np.zeros((size, n_inputs))
+        self.t = np.zeros(size)
+        self.count = 0
+        self.size = size
+
+    def push(self, x: np.ndarray, target: float) -> None:
+        i = self.count % self.size
+        self.X[i] = x
+        self.t[i] = target
+        self.count += 1
+
+    def view(self) -> tuple[np.ndarray, np.ndarray]:
+        n = min(self.count, self.size)
+        return self.X[:n], self.t[:n]
+
+
+def _exact_inverse_voltage(params: ArmParams, yr_derivs: np.ndarray) -> float:
+    """Equation (1) with the true parameters: V = C3 th''' + C2 th'' + C1 th' + C0."""
+    th, d1, d2, d3 = yr_derivs
+    m, d, J, B = params.mass, params.length, params.inertia, params.friction
+    Ra, La, Ke, Kt, g = (params.resistance, params.inductance, params.back_emf, params.torque_constant,
+                         params.gravity)
+    jt = m * d * d + J
+    kl = 1.0 / Kt
+    c3 = kl * La * jt
+    c2 = kl * Ra * jt + kl * La * B
+    c1 = kl * La * m * g * d * math.cos(th) + kl * Ra * B + Ke
+    c0 = kl * Ra * m * g * d * math.sin(th)
+    return c3 * d3 + c2 * d2 + c1 * d1 + c0
+
+
+def run_online(config: LoopConfig, rng, *, callback=None, stop=None) -> RunResult:
+    """Run the online identify-and-control loop (or a baseline controller through the same loop).
+
+    Parameters
+    ----------
+    config : LoopConfig
+    rng : seed or numpy.random.Generator
+        Root of three independent streams: warm start, GA, measurement noise.
+    callback : callable(k, n) or None
+        Called after every sample (progress).
+    stop : callable() -> str or None
+        Polled every sample; a non-empty string stops the run cleanly with that reason
+        (used for SIGINT / SIGTERM). Everything produced so far is returned.
+    """
+    rng = np.random.default_rng(rng)
+    warm_rng, ga_rng, noise_rng = rng.spawn(3)
+    started = time.perf_counter()
+    dt = config.dt
+    n = config.n_samples
+    spec = config.identifier.regressor
+    pad = spec.max_lag + 2
+    r, yr = reference_trajectory(config.reference, dt, n)
+    # Padded histories: index pad + k holds sample k; the arm rests at 0 V and 0 rad before t = 0.
+    yr_h = np.concatenate([np.zeros(pad), yr])
+    y_h = np.zeros(pad + n + 1)
+    u_h = np.zeros(pad + n + 1)
+
+    ident = None
+    warm_info: dict = {}
+    fuzzy_ctrl = config.controller == "fuzzy"
+    if fuzzy_ctrl:
+        # The controller's queries are known ahead (the reference), so the input scaling covers
+        # them as well as the excitation data.
+        kq = np.arange(pad, pad + n) + 1
+        ref_rows = regressor_rows(yr_h, u_h, kq, spec, dt)
+        if spec.u_lags:  # the u columns of these rows are not known ahead: scale them from data
+            ref_rows = None
+        ident, warm_info = warm_start(config, warm_rng, scaling_rows=ref_rows)
+        window = _Window(config.window, spec.n_inputs)
+        system = ident.best_system()
+    elif config.controller == "exact":
+        derivs = reference_derivatives(config.reference, dt, n)
+
+    arm = SingleLinkArm(config.plant, dt, voltage_limit=config.voltage_limit, angle_bound=config.angle_bound)
+    schedule = sorted(config.disturbances, key=lambda d: d.time)
+    next_dist = 0
+
+    out_t = np.empty(n)
+    out_y = np.empty(n)
+    out_theta = np.empty(n)
+    out_u = np.empty(n)
+    out_uc = np.empty(n)
+    out_cost = np.full(n, np.nan)
+    out_unfired = np.zeros(n, dtype=bool)
+    out_mass = np.empty(n)
+    status, status_sample, reason = "complete", None, ""
+    integ = 0.0
+    prev_err = 0.0
+    loop_start = time.perf_counter()
+    k = 0
+    for k in range(n):
+        tk = k * dt
+        while next_dist < len(schedule) and schedule[next_dist].time <= tk + 1e-9:
+            arm.params = schedule[next_dist].apply(arm.params)
+            next_dist += 1
+        theta = arm.state[0]
+        y = theta + (noise_rng.normal(0.0, config.noise_std) if config.noise_std > 0 else 0.0)
+        i = pad + k
+        y_h[i] = y
+        if not math.isfinite(y):
+            status, status_sample, reason = "diverged", k, f"non-finite measurement at sample {k}"
+            break
+
+        if fuzzy_ctrl:
+            if config.generations_per_sample > 0 and k >= spec.max_lag + 1:
+                row = regressor_rows(y_h, u_h, i, spec, dt)
+                window.push(ident.scaling.apply(row), u_h[i - 1])
+                Xw, tw = window.view()
+                if Xw.shape[0] >= min(config.window, 4 * spec.n_inputs):
+                    for g in range(config.generations_per_sample):
+                        ident.generation(Xw, tw, ga_rng, moved=(g == 0))
+                    system = ident.best_system()
+                out_cost[k] = ident.state.best_cost
+            xq = regressor_rows(yr_h, u_h, i + 1, spec, dt)
+            value, unfired = system.evaluate(xq[None, :], return_unfired=True)
+            u_cmd = float(value[0])
+            out_unfired[k] = bool(unfired[0])
+        elif config.controller == "pid":
+            kp, ki, kd = config.pid_gains
+            err = yr_h[i] - y
+            integ += err * dt
+            deriv = (err - prev_err) / dt if k > 0 else 0.0
+            prev_err = err
+            u_cmd = kp * err + ki * integ + kd * deriv
+        else:
+            u_cmd = _exact_inverse_voltage(arm.params, derivs[k])
+
+        u_h[i] = u_cmd
+        out_t[k] = tk
+        out_y[k] = y
+        out_theta[k] = theta
+        out_uc[k] = u_cmd
+        out_mass[k] = arm.params.mass
+        try:
+            if not math.isfinite(u_cmd):
+                raise PlantDivergenceError(k, arm.state, f"non-finite voltage command at sample {k}")
+            arm.step(u_cmd)
+        except PlantDivergenceError as exc:
+            out_u[k] = u_cmd
+            status, status_sample, reason = "diverged", k, str(exc)
+            k += 1
+            break
+        out_u[k] = arm.last_voltage
+        u_h[i] = arm.last_voltage
+        if callback is not None:
+            callback(k, n)
+        if stop is not None:
+            why = stop()
+            if why:
+                status, status_sample, reason = "interrupted", k, why
+                k += 1
+                break
+    else:
+        k = n
+    done = k
+    loop_seconds = time.perf_counter() - loop_start
+    sl = slice(0, done)
+    return RunResult(
+        t=out_t[sl].copy(),
+        y=out_y[sl].copy(),
+        theta=out_theta[sl].copy(),
+        yr=yr[:done].copy(),
+        r=r[:done].copy(),
+        u=out_u[sl].copy(),
+        u_command=out_uc[sl].copy(),
+        best_cost=out_cost[sl].copy(),
+        unfired=out_unfired[sl].copy(),
+        mass=out_mass[sl].copy(),
+        status=status,
+        status_sample=status_sample,
+        reason=reason,
+        seconds=time.perf_counter() - started,
+        loop_seconds=loop_seconds,
+        warm_start=warm_info,
+    )
+

@@ -1,0 +1,238 @@
+"""Reference inputs and the reference model the inverse controller makes the arm follow.
+
+The paper (Section VIII) drives the loop with a "step input between 1 and -1" through a reference
+model it does not specify. A step cannot be inverted (the plant has relative degree 3, so an exact
+inverse would need an infinite voltage; READING-NOTES section 1), so the reference input ``r`` is
+shaped by a critically damped third-order model
+
+    Y_r(s) / R(s) = (a / (s + a))**order,    order >= 3,
+
+discretized exactly under a zero-order hold on ``r`` at the sample time. Because ``y_r(k + 1)``
+depends on ``r(k)`` and earlier only, the desired next output is known one sample ahead, as
+equation (12) needs.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import signal
+
+__all__ = [
+    "ReferenceConfig",
+    "REFERENCE_SHAPES",
+    "reference_input",
+    "reference_model_output",
+    "reference_trajectory",
+    "reference_model_states",
+    "reference_derivatives",
+]
+
+REFERENCE_SHAPES = ("square", "sine", "steps", "csv")
+
+
+@dataclass(frozen=True)
+class ReferenceConfig:
+    """Reference input and model settings.
+
+    Attributes
+    ----------
+    shape : {"square", "sine", "steps", "csv"}
+        ``square``: +amplitude / -amplitude, switching every half period, starting at +amplitude
+        (the paper's "step input between 1 and -1"). ``sine``: amplitude * sin(2 pi t / period).
+        ``steps``: a new level drawn uniformly in [-amplitude, amplitude] every ``step_time``
+        seconds from the reference's own random stream (``seed``). ``csv``: a user's file with
+        columns ``time, value`` (s, rad), held between rows.
+    amplitude : float
+        rad, > 0.
+    period : float
+        s, > 0; also the window of the per-period tracking metrics.
+    bandwidth : float
+        a in rad/s of the reference model (a / (s + a))**order, > 0.
+    order : int
+        Order of the reference model, >= 3 so that the arm (relative degree 3) can follow it.
+    step_time : float
+        s, hold time of each random level for ``shape = "steps"``; defaults to half a period.
+    seed : int
+        Seed of the random levels for ``shape = "steps"``.
+    csv_path : str
+        File for ``shape = "csv"``.
+    """
+
+    shape: str = "square"
+    amplitude: float = 1.0  # rad
+    period: float = 20.0  # s
+    bandwidth: float = 2.0  # rad/s
+    order: int = 3
+    step_time: float | None = None  # s
+    seed: int = 0
+    csv_path: str | None = None
+    _csv: tuple = field(default=(), repr=False, compare=False)
+
+    def __post_init__(self):
+        if self.shape not in REFERENCE_SHAPES:
+            raise ValueError(f"reference.shape must be one of {REFERENCE_SHAPES}, got {self.shape!r}")
+        for name in ("amplitude", "period", "bandwidth"):
+            value = getattr(self, name)
+            if not _is_real(value) or not math.isfinite(value) or value <= 0:
+                raise ValueError(f"reference.{name} must be a finite number > 0, got {value!r}")
+        if self.amplitude > 100:
+            raise ValueError(f"reference.amplitude must be at most 100 rad, got {self.amplitude!r}")
+        if isinstance(self.order, bool) or not isinstance(self.order, int) or not 3 <= self.order <= 8:
+            raise ValueError(f"reference.order must be an integer in [3, 8], got {self.order!r}")
+        if self.step_time is not None and (
+            not _is_real(self.step_time) or not math.isfinite(self.step_time) or self.step_time <= 0
+        ):
+            raise ValueError(f"reference.step_time must be a finite number > 0, got {self.step_time!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"reference.seed must be an integer >= 0, got {self.seed!r}")
+        if self.shape == "csv":
+            if not self.csv_path:
+                raise ValueError("reference.csv_path is required when reference.shape = 'csv'")
+            object.__setattr__(self, "_csv", _read_reference_csv(self.csv_path))
+
+
+def _is_real(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _read_reference_csv(path: str) -> tuple:
+    try:
+        data = np.genfromtxt(path, delimiter=",", names=True, dtype=float)
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"reference.csv_path: cannot read {path!r}: {exc}") from None
+    names = data.dtype.names or ()
+    if "time" not in names or "value" not in names:
+        raise ValueError(f"reference.csv_path: {path!r} needs a header with columns 'time' and 'value'")
+    t = np.atleast_1d(data["time"]).astype(float)
+    v = np.atleast_1d(data["value"]).astype(float)
+    if t.size == 0 or not (np.all(np.isfinite(t)) and np.all(np.isfinite(v))):
+        raise ValueError(f"reference.csv_path: {path!r} must hold finite numbers in at least one row")
+    if np.any(np.diff(t) <= 0):
+        raise ValueError(f"reference.csv_path: {path!r} times must increase strictly")
+    return (t, v)
+
+
+def reference_input(config: ReferenceConfig, t: np.ndarray) -> np.ndarray:
+    """The reference input r(t) (rad) at times ``t`` (s), before the reference model."""
+    t = np.asarray(t, dtype=float)
+    a, period = config.amplitude, config.period
+    if config.shape == "square":
+        phase = np.floor(2.0 * t / period + 1e-9).astype(np.int64)
+        return np.where(phase % 2 == 0, a, -a)
+    if config.shape == "sine":
+        return a * np.sin(2.0 * np.pi * t / period)
+    if config.shape == "steps":
+        hold = config.step_time if config.step_time is not None else period / 2.0
+        index = np.floor(t / hold + 1e-9).astype(np.int64)
+        n_levels = int(index.max()) + 1 if index.size else 0
+        levels = np.random.default_rng(config.seed).uniform(-a, a, n_levels)
+        return levels[index]
+    tc, vc = config._csv
+    index = np.clip(np.searchsorted(tc, t, side="right") - 1, 0, tc.size - 1)
+    return vc[index]
+
+
+def _companion(bandwidth: float, order: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(a/(s+a))**order in companion form: state (y, y', ..., y^(order-1)), input r."""
+    coeffs = np.poly(-bandwidth * np.ones(order))  # s^order + c1 s^(order-1) + ... + c_order
+    A = np.zeros((order, order))
+    A[:-1, 1:] = np.eye(order - 1)
+    A[-1, :] = -coeffs[1:][::-1]
+    B = np.zeros(order)
+    B[-1] = bandwidth**order
+    return A, B, coeffs
+
+
+def _zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    order = A.shape[0]
+    Ad, Bd, _, _, _ = signal.cont2discrete((A, B[:, None], np.eye(order), np.zeros((order, 1))), dt, "zoh")
+    return Ad, Bd[:, 0]
+
+
+def reference_model_states(r: np.ndarray, dt: float, bandwidth: float, order: int = 3) -> np.ndarray:
+    """Sampled states (y_r and its first order - 1 derivatives) of (a/(s+a))**order, r held.
+
+    Exact zero-order-hold discretization; the model starts at rest at ``r[0]``.
+
+    Returns
+    -------
+    (N + 1, order) ndarray
+        States at samples 0..N; state k + 1 depends on ``r[0..k]`` only.
+    """
+    r = np.asarray(r, dtype=float)
+    A, B, _ = _companion(bandwidth, order)
+    Ad, bd = _zoh(A, B, dt)
+    x = np.zeros(order)
+    x[0] = r[0] if r.size else 0.0
+    out = np.empty((r.size + 1, order))
+    for k in range(r.size):
+        out[k] = x
+        x = Ad @ x + bd * r[k]
+    out[r.size] = x
+    return out
+
+
+def reference_model_output(r: np.ndarray, dt: float, bandwidth: float, order: int = 3) -> np.ndarray:
+    """Sampled output of (a/(s+a))**order driven by ``r`` held between samples, from rest at r[0].
+
+    Parameters
+    ----------
+    r : (N,) ndarray
+        Reference input samples (rad).
+    dt : float
+        Sample time (s).
+
+    Returns
+    -------
+    (N + 1,) ndarray
+        ``y_r(0) ... y_r(N)``; ``y_r(k + 1)`` depends on ``r(0..k)`` only.
+    """
+    return reference_model_states(r, dt, bandwidth, order)[:, 0]
+
+
+def reference_derivatives(config: ReferenceConfig, dt: float, n_samples: int, at: float = 0.5) -> np.ndarray:
+    """Exact angle, velocity, acceleration and jerk of the reference model at (k + at) dt.
+
+    For k = 0..n_samples - 1, consistent with :func:`reference_trajectory`. Used by the
+    exact-model inverse baseline; ``at = 0.5`` evaluates mid-sample, the best single point for a
+    voltage held over the sample.
+
+    Returns
+    -------
+    (n_samples, 4) ndarray
+    """
+    order = config.order
+    A, B, _ = _companion(config.bandwidth, order)
+    t = np.arange(n_samples + 1) * dt
+    r = np.concatenate([[0.0], reference_input(config, t)])
+    states = reference_model_states(r, dt, config.bandwidth, order)[1:]  # state at sample k
+    Ad, bd = _zoh(A, B, at * dt)
+    rk = r[1 : n_samples + 1]
+    mid = states[:n_samples] @ Ad.T + bd[None, :] * rk[:, None]
+    out = np.zeros((n_samples, 4))
+    m = min(order, 4)
+    out[:, :m] = mid[:, :m]
+    if order == 3:
+        out[:, 3] = mid @ A[-1] + B[-1] * rk
+    return out
+
+
+def reference_trajectory(config: ReferenceConfig, dt: float, n_samples: int) -> tuple[np.ndarray, np.ndarray]:
+    """Reference input and model output for a run of ``n_samples`` samples.
+
+    Returns
+    -------
+    r : (n_samples + 1,) ndarray
+        Reference input at t = 0, dt, ..., n_samples * dt.
+    yr : (n_samples + 2,) ndarray
+        Reference-model output at the same times plus one sample ahead, so ``yr[k + 1]`` exists
+        for every control sample k.
+    """
+    t = np.arange(n_samples + 1) * dt
+    r = reference_input(config, t)
+    # The model starts at rest at zero, as the arm does, so the first transient is a real one.
+    yr = reference_model_output(np.concatenate([[0.0], r]), dt, config.bandwidth, config.order)[1:]
+    return r, yr

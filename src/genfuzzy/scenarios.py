@@ -1,0 +1,361 @@
+"""Scenario files (TOML), their validation, command-line overrides, and the paper's experiments.
+
+A scenario file holds only what differs from the defaults; every key is checked before anything
+runs, and an unknown key or an out-of-range value is a ``ValueError`` naming the key. See the
+README for every key and its default.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import tomllib
+from dataclasses import dataclass, fields, replace
+from pathlib import Path
+
+from .genetic import GAConfig
+from .identification import DEFAULT_REGRESSOR, PAPER_REGRESSOR, IdentifierConfig, RegressorSpec
+from .loop import Disturbance, ExcitationConfig, LoopConfig
+from .plant import ArmParams
+from .reference import ReferenceConfig
+
+__all__ = [
+    "Scenario",
+    "load_scenario",
+    "scenario_from_mapping",
+    "parse_override",
+    "apply_overrides",
+    "paper_scenarios",
+    "TOP_LEVEL_KEYS",
+]
+
+TOP_LEVEL_KEYS = {
+    "seed": 0,
+    "duration": 200.0,
+    "dt": 0.05,
+    "noise_std": 0.0,
+    "voltage_limit": None,
+    "controller": "fuzzy",
+    "angle_bound": 1e4,
+    "name": None,
+}
+TABLES = ("plant", "reference", "disturbance", "identifier", "ga", "excitation", "pid")
+IDENTIFIER_KEYS = {
+    "preset": "default",
+    "rules": 60,
+    "y_lags": [0, 1, 2, 3],
+    "u_lags": [],
+    "coordinates": "differences",
+    "wrap": True,
+    "mode": "hybrid",
+    "ridge": 1e-3,
+    "init": "data",
+    "init_width": 0.5,
+    "center_sigma": 0.02,
+    "width_sigma": 0.02,
+    "output_sigma": 0.05,
+    "min_width": 0.02,
+    "max_width": 4.0,
+    "window": 400,
+    "generations_per_sample": 1,
+    "warm_generations": 300,
+}
+PID_KEYS = {"kp": 60.0, "ki": 30.0, "kd": 12.0}
+CONTROLLERS = ("fuzzy", "pid", "exact")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A named, validated experiment: loop settings and the seed."""
+
+    name: str
+    seed: int
+    loop: LoopConfig
+    source: dict
+
+    def with_seed(self, seed: int) -> Scenario:
+        return replace(self, seed=seed)
+
+
+def _number(key: str, value, *, low=None, high=None, low_open=False, integer=False, allow_none=False):
+    if value is None and allow_none:
+        return None
+    ok_type = (int,) if integer else (int, float)
+    if isinstance(value, bool) or not isinstance(value, ok_type):
+        kind = "an integer" if integer else "a number"
+        raise ValueError(f"{key} must be {kind}, got {value!r}")
+    if not math.isfinite(value):
+        raise ValueError(f"{key} must be finite, got {value!r}")
+    if low is not None and (value < low or (low_open and value == low)):
+        bound = f"> {low}" if low_open else f">= {low}"
+        raise ValueError(f"{key} must be {bound}" + (f" and <= {high}" if high is not None else "")
+                         + f", got {value!r}")
+    if high is not None and value > high:
+        raise ValueError(f"{key} must be <= {high}, got {value!r}")
+    return value
+
+
+def _check_keys(table: str, data, allowed) -> None:
+    if not isinstance(data, dict):
+        raise ValueError(f"{table} must be a table of settings, got {type(data).__name__}")
+    for key in data:
+        if key not in allowed:
+            prefix = f"{table}." if table else ""
+            raise ValueError(
+                f"unknown setting '{prefix}{key}' (allowed: {', '.join(sorted(allowed))})"
+            )
+
+
+def _plant(data: dict, key: str, base: ArmParams | None = None) -> ArmParams:
+    names = [f.name for f in fields(ArmParams)]
+    _check_keys(key, data, names)
+    for name, value in data.items():
+        _number(f"{key}.{name}", value)
+    try:
+        return replace(base or ArmParams(), **data)
+    except ValueError as exc:
+        raise ValueError(str(exc).replace("ArmParams.", f"{key}.")) from None
+
+
+def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
+    """Validate a scenario mapping (as read from TOML) and build the :class:`Scenario`."""
+    data = copy.deepcopy(data)
+    _check_keys("", data, set(TOP_LEVEL_KEYS) | set(TABLES))
+    top = {**TOP_LEVEL_KEYS, **{k: v for k, v in data.items() if k not in TABLES}}
+    seed = _number("seed", top["seed"], low=0, high=2**63 - 1, integer=True)
+    duration = _number("duration", top["duration"], low=0, low_open=True, high=1e6)
+    dt = _number("dt", top["dt"], low=1e-4, high=1.0)
+    if duration / dt > 2e7:
+        raise ValueError(f"duration / dt must be at most 2e7 samples, got {duration / dt:.3g}")
+    noise = _number("noise_std", top["noise_std"], low=0, high=1.0)
+    vlim = _number("voltage_limit", top["voltage_limit"], low=0, low_open=True, high=1e4, allow_none=True)
+    angle_bound = _number("angle_bound", top["angle_bound"], low=0, low_open=True, high=1e12)
+    controller = top["controller"]
+    if controller not in CONTROLLERS:
+        raise ValueError(f"controller must be one of {CONTROLLERS}, got {controller!r}")
+    if top["name"] is not None:
+        if not isinstance(top["name"], str) or not top["name"].strip():
+            raise ValueError(f"name must be a non-empty string, got {top['name']!r}")
+        name = top["name"]
+
+    plant = _plant(data.get("plant", {}), "plant")
+
+    ref_data = data.get("reference", {})
+    ref_names = [f.name for f in fields(ReferenceConfig) if not f.name.startswith("_")]
+    _check_keys("reference", ref_data, ref_names)
+    try:
+        reference = ReferenceConfig(**ref_data)
+    except TypeError as exc:
+        raise ValueError(f"reference: {exc}") from None
+
+    ident_data = data.get("identifier", {})
+    _check_keys("identifier", ident_data, IDENTIFIER_KEYS)
+    preset = ident_data.get("preset", "default")
+    if preset not in ("default", "paper"):
+        raise ValueError(f"identifier.preset must be 'default' or 'paper', got {preset!r}")
+    base_ident = IdentifierConfig.paper() if preset == "paper" else IdentifierConfig()
+    ga_data = data.get("ga", {})
+    if not isinstance(ga_data, dict):
+        raise ValueError("ga must be a table of settings")
+    ga_preset = ga_data.get("preset", preset)
+    try:
+        ga = GAConfig.preset(ga_preset)
+    except ValueError as exc:
+        raise ValueError(f"ga.preset: {exc}") from None
+    ga_rest = {k: v for k, v in ga_data.items() if k != "preset"}
+    if ga_rest:
+        try:
+            ga = replace(ga, **GAConfig.from_mapping(ga_rest, base=ga))
+        except TypeError as exc:
+            raise ValueError(f"ga: {exc}") from None
+    reg = base_ident.regressor
+    reg_kwargs = {}
+    for key in ("y_lags", "u_lags"):
+        if key in ident_data:
+            value = ident_data[key]
+            if not isinstance(value, list):
+                raise ValueError(f"identifier.{key} must be a list of integers, got {value!r}")
+            reg_kwargs[key] = tuple(value)
+    for key in ("coordinates", "wrap"):
+        if key in ident_data:
+            reg_kwargs[key] = ident_data[key]
+    if "wrap" in reg_kwargs and not isinstance(reg_kwargs["wrap"], bool):
+        raise ValueError(f"identifier.wrap must be true or false, got {reg_kwargs['wrap']!r}")
+    regressor = RegressorSpec(**{**reg.__dict__, **reg_kwargs}) if reg_kwargs else reg
+    ident_kwargs = {}
+    for key in ("mode", "ridge", "init", "init_width", "center_sigma", "width_sigma", "output_sigma",
+                "min_width", "max_width"):
+        if key in ident_data:
+            ident_kwargs[key] = ident_data[key]
+    if "rules" in ident_data:
+        ident_kwargs["n_rules"] = ident_data["rules"]
+    identifier = replace(base_ident, regressor=regressor, ga=ga, **ident_kwargs)
+    defaults = IDENTIFIER_KEYS
+    window = _number("identifier.window", ident_data.get("window", defaults["window"]), low=1, high=10**6,
+                     integer=True)
+    min_window = max(2 * identifier.n_inputs, regressor.max_lag + 1)
+    if window < min_window:
+        raise ValueError(
+            f"identifier.window must be at least {min_window} rows for these lags and inputs, got {window}"
+        )
+    gps = _number("identifier.generations_per_sample",
+                  ident_data.get("generations_per_sample", defaults["generations_per_sample"]),
+                  low=0, high=1000, integer=True)
+    warm = _number("identifier.warm_generations",
+                   ident_data.get("warm_generations", defaults["warm_generations"]),
+                   low=0, high=10**6, integer=True)
+
+    ex_data = data.get("excitation", {})
+    ex_names = [f.name for f in fields(ExcitationConfig)]
+    _check_keys("excitation", ex_data, ex_names)
+    for key, value in ex_data.items():
+        _number(f"excitation.{key}", value, low=0, low_open=True, high=1e5)
+    excitation = replace(ExcitationConfig(), **ex_data)
+    if excitation.hold_min > excitation.hold_max:
+        raise ValueError("excitation.hold_min must not exceed excitation.hold_max")
+
+    pid_data = data.get("pid", {})
+    _check_keys("pid", pid_data, PID_KEYS)
+    pid = {**PID_KEYS, **pid_data}
+    for key, value in pid.items():
+        _number(f"pid.{key}", value, low=0, high=1e6)
+
+    dist_list = data.get("disturbance", [])
+    if isinstance(dist_list, dict):
+        dist_list = [dist_list]
+    if not isinstance(dist_list, list):
+        raise ValueError("disturbance must be an array of tables ([[disturbance]])")
+    disturbances = []
+    for i, entry in enumerate(dist_list):
+        key = f"disturbance[{i}]"
+        if not isinstance(entry, dict):
+            raise ValueError(f"{key} must be a table")
+        if "time" not in entry:
+            raise ValueError(f"{key}.time is required (s, within (0, duration))")
+        t = _number(f"{key}.time", entry["time"], low=0, low_open=True)
+        if t >= duration:
+            raise ValueError(f"{key}.time must be within (0, duration = {duration}), got {t}")
+        changes = {k: v for k, v in entry.items() if k != "time"}
+        if not changes:
+            raise ValueError(f"{key} must change at least one plant parameter (e.g. mass = 3.0)")
+        _plant(changes, key)
+        disturbances.append(Disturbance(time=float(t), changes=changes))
+    # Changes accumulate: check every intermediate parameter set.
+    params = plant
+    for i, d in enumerate(sorted(disturbances, key=lambda d: d.time)):
+        params = _plant(d.changes, f"disturbance[{i}]", base=params)
+
+    if duration < reference.period:
+        raise ValueError(
+            f"duration ({duration} s) must be at least one reference period (reference.period = "
+            f"{reference.period} s)"
+        )
+    loop = LoopConfig(
+        dt=float(dt),
+        duration=float(duration),
+        plant=plant,
+        disturbances=tuple(disturbances),
+        reference=reference,
+        identifier=identifier,
+        window=window,
+        generations_per_sample=gps,
+        warm_generations=warm,
+        excitation=excitation,
+        noise_std=float(noise),
+        voltage_limit=None if vlim is None else float(vlim),
+        controller=controller,
+        pid_gains=(float(pid["kp"]), float(pid["ki"]), float(pid["kd"])),
+        angle_bound=float(angle_bound),
+    )
+    return Scenario(name=name, seed=int(seed), loop=loop, source=data)
+
+
+def parse_override(text: str) -> tuple[list, object]:
+    """Parse ``key.sub=value`` (value in TOML syntax, else a bare string)."""
+    if "=" not in text:
+        raise ValueError(f"--set expects key=value, got {text!r}")
+    key, raw = text.split("=", 1)
+    key = key.strip()
+    if not key or any(not part for part in key.split(".")):
+        raise ValueError(f"--set expects key=value with a dotted key, got {text!r}")
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw.strip()
+    return key.split("."), value
+
+
+def apply_overrides(data: dict, overrides) -> dict:
+    """Return a copy of ``data`` with ``--set`` overrides applied (``disturbance.0.mass=3`` too)."""
+    data = copy.deepcopy(data)
+    for text in overrides:
+        path, value = parse_override(text)
+        node = data
+        for j, part in enumerate(path[:-1]):
+            if part == "disturbance":
+                node = node.setdefault("disturbance", [])
+                continue
+            if isinstance(node, list):
+                if not part.isdigit() or int(part) >= len(node):
+                    raise ValueError(f"--set {text!r}: no disturbance number {part}")
+                node = node[int(part)]
+                continue
+            nxt = node.setdefault(part, {})
+            if not isinstance(nxt, dict):
+                raise ValueError(f"--set {text!r}: {'.'.join(path[: j + 1])} is not a table")
+            node = nxt
+        if isinstance(node, list):
+            raise ValueError(f"--set {text!r}: name a disturbance number, e.g. disturbance.0.mass=3")
+        node[path[-1]] = value
+    return data
+
+
+def load_scenario(path, overrides=()) -> Scenario:
+    """Read, override and validate a scenario file; the scenario is named after the file."""
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise ValueError(f"cannot read scenario file {str(path)!r}: {exc.strerror or exc}") from None
+    try:
+        data = tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise ValueError(f"scenario file {str(path)!r} is not UTF-8 text (a binary file?)") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"scenario file {str(path)!r} is not valid TOML: {exc}") from None
+    data = apply_overrides(data, overrides)
+    return scenario_from_mapping(data, name=path.stem)
+
+
+def paper_scenarios(quick: bool = False, base: dict | None = None) -> dict:
+    """The paper's control experiments with our defaults: name -> :class:`Scenario`.
+
+    ``nominal`` (2 kg throughout, Fig. 10); ``mass-3kg``, ``mass-4kg``, ``mass-1kg``: the mass
+    changes from 2 kg at t = 60 s (three reference periods of 20 s) and the run goes on to
+    200 s (Figs. 11-16); the same three with the identifier frozen (``*-frozen``), the baseline
+    that shows what online learning buys. ``quick`` shortens everything for tests.
+    """
+    base = copy.deepcopy(base or {})
+    if quick:
+        base.setdefault("duration", 60.0)
+        base.setdefault("reference", {}).setdefault("period", 10.0)
+        base.setdefault("identifier", {}).setdefault("warm_generations", 30)
+        base["identifier"].setdefault("window", 200)
+        change = 20.0
+    else:
+        change = 60.0
+    out = {"nominal": scenario_from_mapping(base, "nominal")}
+    for mass in (3, 4, 1):
+        d = copy.deepcopy(base)
+        d["disturbance"] = [{"time": change, "mass": float(mass)}]
+        out[f"mass-{mass}kg"] = scenario_from_mapping(d, f"mass-{mass}kg")
+    for mass in (3, 4, 1):
+        d = copy.deepcopy(base)
+        d["disturbance"] = [{"time": change, "mass": float(mass)}]
+        d.setdefault("identifier", {})["generations_per_sample"] = 0
+        out[f"mass-{mass}kg-frozen"] = scenario_from_mapping(d, f"mass-{mass}kg-frozen")
+    return out
+
+
+# Keep the presets importable from here for the CLI's --preset.
+PRESET_REGRESSORS = {"default": DEFAULT_REGRESSOR, "paper": PAPER_REGRESSOR}
