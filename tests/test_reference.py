@@ -1,0 +1,111 @@
+import numpy as np
+import pytest
+from scipy import integrate
+
+from genfuzzy.reference import (
+    ReferenceConfig,
+    reference_derivatives,
+    reference_input,
+    reference_model_output,
+    reference_trajectory,
+)
+
+
+def _continuous_oracle(r, dt, a, order=3):
+    """Integrate (a/(s+a))^order with solve_ivp, r held over each sample, from rest."""
+    def rhs(_, x, rk):
+        dx = np.empty_like(x)
+        dx[0] = a * (rk - x[0])
+        for j in range(1, order):
+            dx[j] = a * (x[j - 1] - x[j])
+        return dx
+
+    x = np.zeros(order)
+    out = [x[-1]]
+    for rk in r:
+        sol = integrate.solve_ivp(rhs, (0, dt), x, args=(rk,), method="DOP853", rtol=1e-12, atol=1e-14)
+        x = sol.y[:, -1]
+        out.append(x[-1])
+    return np.array(out)
+
+
+@pytest.mark.parametrize("dt", [0.01, 0.05, 0.2])
+def test_reference_model_matches_continuous_integration(dt):
+    rng = np.random.default_rng(3)
+    r = np.repeat(rng.uniform(-1, 1, 10), 8)
+    r[0] = 0.0  # start at rest at zero
+    ours = reference_model_output(r, dt, bandwidth=2.0, order=3)
+    oracle = _continuous_oracle(r, dt, 2.0)
+    np.testing.assert_allclose(ours, oracle, atol=1e-10)
+
+
+def test_unit_dc_gain_and_causality():
+    r = np.ones(2000)
+    r[0] = 0.0
+    y = reference_model_output(r, 0.05, 2.0)
+    assert abs(y[-1] - 1.0) < 1e-10
+    # y(k+1) depends on r(0..k) only: changing r[k] leaves y[0..k] unchanged.
+    r2 = r.copy()
+    r2[500] = -5
+    y2 = reference_model_output(r2, 0.05, 2.0)
+    assert np.array_equal(y[:501], y2[:501]) and not np.array_equal(y[501:], y2[501:])
+
+
+def test_square_wave_shape():
+    cfg = ReferenceConfig(period=20.0, amplitude=1.0)
+    t = np.array([0.0, 5.0, 9.99, 10.0, 15.0, 20.0, 30.0])
+    assert list(reference_input(cfg, t)) == [1, 1, 1, -1, -1, 1, -1]
+
+
+def test_trajectory_lengths_and_one_step_ahead():
+    cfg = ReferenceConfig()
+    r, yr = reference_trajectory(cfg, 0.05, 100)
+    assert r.shape == (101,) and yr.shape == (102,)
+    assert yr[0] == 0.0
+
+
+def test_reference_derivatives_match_finite_differences():
+    cfg = ReferenceConfig(bandwidth=2.0)
+    dt = 0.05
+    n = 800
+    # Dense sampling of the same trajectory: the derivative at mid-sample from central differences.
+    fine = 50
+    r, _ = reference_trajectory(cfg, dt, n)
+    r_fine = np.repeat(np.concatenate([[0.0], r[:n]]), fine)
+    y_fine = reference_model_output(r_fine, dt / fine, 2.0)
+    d = reference_derivatives(cfg, dt, n)
+    h = dt / fine
+    for k in (37, 150, 401, 612):
+        i = (k + 1) * fine + fine // 2  # mid-sample of sample k (the fine run is one sample ahead)
+        v = (y_fine[i + 1] - y_fine[i - 1]) / (2 * h)
+        acc = (y_fine[i + 1] - 2 * y_fine[i] + y_fine[i - 1]) / h**2
+        assert abs(d[k, 0] - y_fine[i]) < 1e-9
+        assert abs(d[k, 1] - v) < 1e-5
+        assert abs(d[k, 2] - acc) < 1e-3
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"shape": "triangle"}, "reference.shape"),
+        ({"amplitude": 0.0}, "reference.amplitude"),
+        ({"period": float("nan")}, "reference.period"),
+        ({"bandwidth": -1.0}, "reference.bandwidth"),
+        ({"order": 2}, "reference.order"),
+        ({"shape": "csv"}, "reference.csv_path"),
+    ],
+)
+def test_reference_config_validation(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        ReferenceConfig(**kwargs)
+
+
+def test_csv_reference(tmp_path):
+    f = tmp_path / "ref.csv"
+    f.write_text("time,value\n0,0.5\n2,-0.5\n")
+    cfg = ReferenceConfig(shape="csv", csv_path=str(f))
+    assert list(reference_input(cfg, np.array([0.0, 1.0, 2.0, 3.0]))) == [0.5, 0.5, -0.5, -0.5]
+    bad = tmp_path / "bad.csv"
+    bad.write_text("a,b\n1,2\n")
+    with pytest.raises(ValueError, match="csv_path"):
+        ReferenceConfig(shape="csv", csv_path=str(bad))
