@@ -28,6 +28,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from . import fuzzy
+from ._hybrid import fit_outputs
 from .genetic import GAConfig, GAState, ask, init_state, reevaluate, tell
 
 __all__ = [
@@ -46,7 +47,6 @@ __all__ = [
     "Identifier",
     "IdentificationResult",
     "identify",
-    "least_squares_outputs",
     "wrap_angle",
 ]
 
@@ -326,29 +326,6 @@ def initial_population(
     return genes
 
 
-def least_squares_outputs(
-    phi: np.ndarray, t: np.ndarray, prior: np.ndarray, ridge: float
-) -> np.ndarray:
-    """Output centers minimizing ||phi y - t||^2 + lam ||y - prior||^2 for every chromosome.
-
-    Parameters
-    ----------
-    phi : (P, N, R) ndarray
-        Normalized firing strengths (rows sum to 1).
-    t : (N,) ndarray
-    prior : (P, R) ndarray
-        Current output centers; rules the data does not reach stay near them.
-    ridge : float
-        lam = ridge * N / R (scaled so the setting does not depend on window length or rules).
-    """
-    P, N, R = phi.shape
-    lam = ridge * N / R + 1e-12
-    gram = np.einsum("pnr,pns->prs", phi, phi)
-    gram[:, np.arange(R), np.arange(R)] += lam
-    rhs = np.einsum("pnr,n->pr", phi, t) + lam * prior
-    return np.linalg.solve(gram, rhs[..., None])[..., 0]
-
-
 def evaluate_genes(
     genes: np.ndarray, Xn: np.ndarray, t: np.ndarray, config: IdentifierConfig
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -365,10 +342,10 @@ def evaluate_genes(
     R, n = config.n_rules, config.n_inputs
     c, w, y = fuzzy.decode(genes, R, n)
     if config.mode == "hybrid":
-        phi = fuzzy.firing_matrix(c, w, Xn)
-        y = least_squares_outputs(phi, t, y, config.ridge)
+        y, cost, unfired = fit_outputs(c, w, y, Xn, t, config.ridge)
         genes = fuzzy.encode(c, w, y)
-    cost, unfired = fuzzy.population_cost(c, w, y, Xn, t)
+    else:
+        cost, unfired = fuzzy.population_cost(c, w, y, Xn, t)
     cost = np.where(np.isfinite(cost), cost, np.inf)
     return cost, genes, unfired
 

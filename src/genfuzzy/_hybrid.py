@@ -1,0 +1,188 @@
+"""Hybrid least-squares step: output centers of every chromosome by ridge least squares.
+
+For fixed centers and widths the center-average output is linear in the output centers y:
+``f(x) = sum_L phi_L(x) y_L`` with ``phi`` the normalized firing (rows sum to one; a sample where
+no rule fires puts all its weight on the nearest rule, as the fuzzy fallback does). So
+
+    y* = argmin ||Phi y - t||^2 + lam ||y - y_prior||^2 = (Phi'Phi + lam I)^-1 (Phi't + lam y_prior).
+
+The compiled kernel exploits that few rules fire for a sample: it stores each sample's nonzero
+firings and accumulates the Gram matrix from them only (cost N k^2 instead of N R^2 for k rules
+firing). :func:`fit_outputs_reference` is the dense NumPy version beside it, the test oracle and
+the fallback without numba.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+__all__ = ["normalized_firing", "fit_outputs_reference", "fit_outputs", "HAVE_NUMBA"]
+
+try:  # pragma: no cover - exercised by the import itself
+    if os.environ.get("GENFUZZY_DISABLE_JIT") == "1":
+        raise ImportError
+    import numba
+
+    HAVE_NUMBA = True
+except ImportError:  # pragma: no cover
+    HAVE_NUMBA = False
+
+
+def normalized_firing(centers: np.ndarray, widths: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """Dense normalized firing (P, N, R) with the nearest-rule fallback, plain NumPy.
+
+    Parameters
+    ----------
+    centers, widths : (P, R, n) ndarray
+    X : (N, n) ndarray
+    """
+    d = np.abs(X[None, None, :, :] - centers[:, :, None, :]) * (2.0 / widths[:, :, None, :])  # (P,R,N,n)
+    mu = np.maximum(0.0, 1.0 - d)
+    fire = np.prod(mu, axis=-1)  # (P, R, N)
+    total = fire.sum(axis=1)  # (P, N)
+    phi = np.zeros_like(fire)
+    ok = total > 0
+    np.divide(fire, total[:, None, :], out=phi, where=ok[:, None, :])
+    nearest = np.argmin(d.max(axis=-1), axis=1)  # (P, N), ties -> lowest index
+    p_idx, n_idx = np.nonzero(~ok)
+    phi[p_idx, nearest[p_idx, n_idx], n_idx] = 1.0
+    return np.transpose(phi, (0, 2, 1)), (~ok)
+
+
+def fit_outputs_reference(centers, widths, prior, X, t, ridge):
+    """Dense reference: (outputs (P, R), cost (P,), unfired (P,) int)."""
+    phi, unfired = normalized_firing(centers, widths, X)
+    P, N, R = phi.shape
+    lam = ridge * N / R + 1e-12
+    gram = np.einsum("pnr,pns->prs", phi, phi)
+    gram[:, np.arange(R), np.arange(R)] += lam
+    rhs = np.einsum("pnr,n->pr", phi, t) + lam * prior
+    y = np.linalg.solve(gram, rhs[..., None])[..., 0]
+    pred = np.einsum("pnr,pr->pn", phi, y)
+    cost = np.mean((pred - t[None, :]) ** 2, axis=1)
+    return y, cost, unfired.sum(axis=1)
+
+
+if HAVE_NUMBA:
+
+    @numba.njit(cache=True)
+    def _fit_one(c, w, prior, X, t, lam, idx, val, cnt, gram, rhs):
+        R, n = c.shape
+        N = X.shape[0]
+        inv = np.empty((R, n))
+        for r in range(R):
+            for i in range(n):
+                inv[r, i] = 2.0 / w[r, i]
+        unfired = 0
+        for s in range(N):
+            k = 0
+            total = 0.0
+            for r in range(R):
+                f = 1.0
+                for i in range(n):
+                    m = 1.0 - abs(X[s, i] - c[r, i]) * inv[r, i]
+                    if m <= 0.0:
+                        f = 0.0
+                        break
+                    f *= m
+                if f > 0.0:
+                    idx[s, k] = r
+                    val[s, k] = f
+                    k += 1
+                    total += f
+            if k == 0:
+                unfired += 1
+                best = 0
+                best_d = np.inf
+                for r in range(R):
+                    dmax = 0.0
+                    for i in range(n):
+                        d = abs(X[s, i] - c[r, i]) * inv[r, i]
+                        if d > dmax:
+                            dmax = d
+                    if dmax < best_d:
+                        best_d = dmax
+                        best = r
+                idx[s, 0] = best
+                val[s, 0] = 1.0
+                k = 1
+            else:
+                for j in range(k):
+                    val[s, j] /= total
+            cnt[s] = k
+        for a in range(R):
+            rhs[a] = lam * prior[a]
+            for b in range(R):
+                gram[a, b] = 0.0
+            gram[a, a] = lam
+        for s in range(N):
+            k = cnt[s]
+            ts = t[s]
+            for j in range(k):
+                a = idx[s, j]
+                va = val[s, j]
+                rhs[a] += va * ts
+                for q in range(k):
+                    gram[a, idx[s, q]] += va * val[s, q]
+        y = np.linalg.solve(gram, rhs)
+        sse = 0.0
+        for s in range(N):
+            pred = 0.0
+            for j in range(cnt[s]):
+                pred += val[s, j] * y[idx[s, j]]
+            e = pred - t[s]
+            sse += e * e
+        return y, sse / N, unfired
+
+    @numba.njit(cache=True)
+    def _fit_all(C, W, Y0, X, t, lam):
+        P, R, n = C.shape
+        N = X.shape[0]
+        idx = np.empty((N, R), dtype=np.int64)
+        val = np.empty((N, R))
+        cnt = np.empty(N, dtype=np.int64)
+        gram = np.empty((R, R))
+        rhs = np.empty(R)
+        Y = np.empty((P, R))
+        cost = np.empty(P)
+        unf = np.empty(P, dtype=np.int64)
+        for p in range(P):
+            y, cst, u = _fit_one(C[p], W[p], Y0[p], X, t, lam, idx, val, cnt, gram, rhs)
+            Y[p] = y
+            cost[p] = cst
+            unf[p] = u
+        return Y, cost, unf
+
+
+def fit_outputs(centers, widths, prior, X, t, ridge):
+    """Ridge least-squares output centers for every chromosome (compiled when numba is present).
+
+    Parameters
+    ----------
+    centers, widths : (P, R, n) ndarray
+    prior : (P, R) ndarray
+        Current output centers; lam = ridge * N / R pulls rules the data barely reaches to them.
+    X : (N, n) ndarray
+        Normalized inputs.
+    t : (N,) ndarray
+        Targets.
+
+    Returns
+    -------
+    outputs : (P, R) ndarray
+    cost : (P,) ndarray
+        Mean squared error with the fitted outputs.
+    unfired : (P,) int ndarray
+    """
+    C = np.ascontiguousarray(centers, dtype=np.float64)
+    W = np.ascontiguousarray(widths, dtype=np.float64)
+    Y0 = np.ascontiguousarray(prior, dtype=np.float64)
+    X = np.ascontiguousarray(X, dtype=np.float64)
+    t = np.ascontiguousarray(t, dtype=np.float64)
+    N, R = X.shape[0], C.shape[1]
+    lam = ridge * N / R + 1e-12
+    if HAVE_NUMBA:
+        return _fit_all(C, W, Y0, X, t, lam)
+    return fit_outputs_reference(C, W, Y0, X, t, ridge)
