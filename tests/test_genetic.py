@@ -509,7 +509,7 @@ SEEDS = range(8)
 
 @pytest.mark.parametrize("seed", SEEDS)
 def test_default_solves_sphere_20d(seed):
-    # sigma = 0.1: best < 1e-3 by generation 135 at the latest, at most 2.3e-4 at generation 200
+    # sigma = 0.1: best < 1e-3 by generation 142 at the latest, at most 2.8e-4 at generation 200
     _, history = run_benchmark(sphere, 20, GAConfig.default(), seed, 200, 0.1)
     assert history[0] > 50.0
     assert history[-1] < 1e-3
@@ -518,7 +518,7 @@ def test_default_solves_sphere_20d(seed):
 @pytest.mark.parametrize("seed", SEEDS)
 def test_default_solves_rastrigin_5d(seed):
     # sigma = 1 matches the spacing of Rastrigin's local minima: best < 1e-3 (the global basin) by
-    # generation 164 at the latest, at most 1.5e-4 at generation 250
+    # generation 158 at the latest, at most 9.0e-5 at generation 250
     _, history = run_benchmark(rastrigin, 5, GAConfig.default(), seed, 250, 1.0)
     assert history[-1] < 1e-3
 
@@ -526,9 +526,9 @@ def test_default_solves_rastrigin_5d(seed):
 @pytest.mark.parametrize("seed", SEEDS)
 def test_default_on_shifted_rosenbrock_5d(seed):
     # sigma = 0.1. The per-gene operators suit this curved valley poorly: from 194 or more, the best
-    # falls below 10 by generation 77 at the latest, then often stalls near the local minimum
-    # (f about 3.9); at most 5.3 at generation 150. (The paper preset, per-child alpha and mutation,
-    # does better here: median 0.09 at generation 600.)
+    # falls below 10 by generation 25 at the latest, then often stalls near the local minimum
+    # (f about 3.9); at most 4.4 at generation 150. (The paper preset, per-child alpha and mutation,
+    # does better here: median 1.1 at generation 150 and 0.07 at generation 600.)
     _, history = run_benchmark(shifted_rosenbrock, 5, GAConfig.default(), seed, 150, 0.1)
     assert history[0] > 100.0
     assert history[-1] < 10.0
@@ -536,7 +536,7 @@ def test_default_on_shifted_rosenbrock_5d(seed):
 
 @pytest.mark.parametrize("seed", SEEDS)
 def test_paper_preset_makes_progress_on_sphere_20d(seed):
-    # sigma = 0.1: best < 0.05 by generation 184 at the latest, at most 8.7e-3 at generation 300
-    # (the default preset: at most 2.3e-4 at generation 200)
+    # sigma = 0.1: best < 0.05 by generation 199 at the latest, at most 7.9e-3 at generation 300
+    # (the default preset: at most 2.8e-4 at generation 200)
     _, history = run_benchmark(sphere, 20, GAConfig.paper(), seed, 300, 0.1)
     assert history[-1] < 0.05

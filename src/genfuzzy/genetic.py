@@ -491,33 +491,37 @@ def mutate(
         child with probability ``rate``, then all of its genes.
     distribution : {"gaussian", "uniform"}
     rng : numpy.random.Generator
-        One ``rng.random`` call for the mask, then one call for the noise (always the full
-        (n, G) array, so the stream does not depend on which genes were hit).
+        One ``rng.random`` call for the mask, then one call for the noise of the hit genes only
+        (cheap at the low per-gene rates of long chromosomes).
 
     Returns
     -------
     ndarray, shape (n, G)
         A new array.
     """
-    n, n_genes = children.shape
-    if per == "gene":
-        hit = rng.random((n, n_genes)) < rate
-    elif per == "gene_sqrt":
-        hit = rng.random((n, n_genes)) < rate / np.sqrt(n_genes)
-    elif per == "child":
-        hit = rng.random((n, 1)) < rate
-    else:
+    if per not in MUTATION_PER:
         raise ValueError(f"mutation_per must be one of {', '.join(map(repr, MUTATION_PER))}; got {per!r}")
-    if distribution == "gaussian":
-        noise = rng.standard_normal((n, n_genes))
-    elif distribution == "uniform":
-        noise = rng.uniform(-1.0, 1.0, size=(n, n_genes))
-    else:
+    if distribution not in MUTATION_DISTRIBUTIONS:
         raise ValueError(
             f"mutation_distribution must be one of {', '.join(map(repr, MUTATION_DISTRIBUTIONS))}; "
             f"got {distribution!r}"
         )
-    return children + np.where(hit, noise * sigma, 0.0)
+
+    def noise(shape):
+        if distribution == "gaussian":
+            return rng.standard_normal(shape)
+        return rng.uniform(-1.0, 1.0, size=shape)
+
+    n, n_genes = children.shape
+    out = np.array(children, dtype=np.float64)
+    if per == "child":
+        rows = np.flatnonzero(rng.random(n) < rate)
+        out[rows] += noise((rows.size, n_genes)) * sigma
+        return out
+    p = rate if per == "gene" else rate / np.sqrt(n_genes)
+    rows, cols = np.nonzero(rng.random((n, n_genes)) < p)
+    out[rows, cols] += noise(rows.size) * sigma[cols]
+    return out
 
 
 # --------------------------------------------------------------------------------------------------
@@ -551,7 +555,8 @@ def ask(state: GAState, config: GAConfig, rng: np.random.Generator) -> np.ndarra
         config.mutation_distribution,
         rng,
     )
-    return np.clip(children, state.lower, state.upper)
+    np.maximum(children, state.lower, out=children)  # np.clip is slower for small arrays
+    return np.minimum(children, state.upper, out=children)
 
 
 def _order(cost: np.ndarray) -> np.ndarray:
