@@ -1,190 +1,327 @@
-"""Fuzzy systems with per-rule triangular memberships (paper Section IV, equations 5-8).
+"""The fuzzy system of the inverse model (paper Section IV, equations 5-8).
 
-Each of R rules has, for each of n inputs, its own triangle ``mu(x) = max(0, 1 - 2|x - c|/w)``
-(peak 1 at the center c, zero at c +/- w/2, w the full base width), fires with the product of its
-memberships, and the output is the center-average ``sum_L y_L fire_L / sum_L fire_L``.
+A system has R rules over n inputs. Rule L has, for every input i, a triangular membership function
+with center ``c_iL`` and full base width ``w_iL`` (equation 6),
 
-No rule fires. The paper is silent; dividing by zero is not an option. For a sample where every
-firing is exactly 0 the output is the output center of the *nearest* rule, nearest meaning the
-smallest normalized Chebyshev distance ``max_i 2|x_i - c_iL| / w_iL`` (ties: the lowest rule
-index). An inverse controller just outside its learned region then still gives the voltage of the
-closest situation it knows instead of 0 V. Such samples are flagged (``return_unfired``) and
-counted.
+    mu_iL(x_i) = max(0, 1 - 2 |x_i - c_iL| / w_iL),
 
-The population functions take a whole population of P chromosomes in one call; a compiled kernel
-does the work when numba is available (``GENFUZZY_DISABLE_JIT=1`` forces the NumPy path), and
-:func:`evaluate_population_reference` is the plain loop the tests hold both against.
+which is 1 at the center and 0 from ``c_iL +/- w_iL / 2`` outwards; its firing is the product of
+its memberships (equation 7), and the output is the center average of the rules' output centers
+``y_L`` (equations 5 and 8),
+
+    f(x) = sum_L y_L fire_L(x) / sum_L fire_L(x).
+
+Floating point: the membership is computed as ``1 - |x - c| * h`` with ``h = 2 / w``, the product in
+input order and the sums in rule order, identically in the plain reference
+(:func:`evaluate_population_reference`), the NumPy fallback and the compiled kernel, which therefore
+agree bit for bit.
+
+No rule fires
+-------------
+The paper is silent on a sample where every firing is exactly 0 (the sum is 0). Here the output
+is then the output center of the *nearest* rule, nearest meaning the smallest normalized Chebyshev
+distance ``max_i 2 |x_i - c_iL| / w_iL`` (the factor by which the rule's widths would have to grow
+for it to fire; ties go to the lowest rule index). An inverse controller thus still produces a
+sensible voltage just outside the region it has learned, instead of 0 V, and the output stays a
+continuous-looking, bounded function of the rules. Such samples are reported: ``return_unfired``
+of :func:`evaluate_population` gives the mask, :func:`population_cost` the count per chromosome.
+
+Gene layout
+-----------
+The genetic algorithm works on flat float64 gene vectors of ``G = 2 R n + R`` genes (780 for
+R = 60, n = 6): ``[centers (R n, rule-major), widths (R n, rule-major), outputs (R)]``; see
+:func:`encode` and :func:`decode`, which take a leading population axis.
+
+The evaluation functions trust the caller for the widths (positive, with ``2 / w`` finite: the GA
+repairs them); :class:`FuzzySystem` validates everything at its boundary.
 """
 
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, field
-from pathlib import Path
+from os import PathLike
+from typing import Any
 
 import numpy as np
 
 from . import _kernels
 
 __all__ = [
+    "FORMAT_VERSION",
+    "FuzzySystem",
+    "decode",
+    "encode",
     "evaluate_population",
     "evaluate_population_reference",
-    "population_cost",
-    "encode",
-    "decode",
     "n_genes",
-    "FuzzySystem",
-    "FORMAT_VERSION",
+    "population_cost",
+    "triangular_membership",
 ]
 
+#: Version of the JSON rule-table format written by :meth:`FuzzySystem.save`.
 FORMAT_VERSION = 1
+_FORMAT_NAME = "genfuzzy.FuzzySystem"
+
+
+# ----------------------------------------------------------------------------------------------
+# Membership and gene layout
+# ----------------------------------------------------------------------------------------------
+
+
+def triangular_membership(x, center, width) -> np.ndarray:
+    """Triangular membership ``max(0, 1 - 2 |x - center| / width)`` (equation 6), broadcasting.
+
+    Parameters
+    ----------
+    x, center, width : array_like
+        Input value(s), the triangle's peak and its full base width (> 0), in the same units.
+
+    Returns
+    -------
+    ndarray
+        Membership in [0, 1]: 1 at ``center``, 0 from ``center +/- width / 2`` outwards.
+    """
+    x, center, width = (np.asarray(a, dtype=np.float64) for a in (x, center, width))
+    return np.maximum(1.0 - np.abs(x - center) * (2.0 / width), 0.0)
 
 
 def n_genes(n_rules: int, n_inputs: int) -> int:
-    """Genes of one chromosome: centers and widths (R n each) and output centers (R)."""
-    return 2 * n_rules * n_inputs + n_rules
+    """Genes of one chromosome, ``2 R n + R`` (780 for 60 rules and 6 inputs)."""
+    for name, value in (("n_rules", n_rules), ("n_inputs", n_inputs)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+            raise ValueError(f"{name} must be a positive integer, got {value!r}")
+    return 2 * int(n_rules) * int(n_inputs) + int(n_rules)
 
 
-def encode(centers: np.ndarray, widths: np.ndarray, outputs: np.ndarray) -> np.ndarray:
-    """Flat genes (..., G) from centers (..., R, n), widths (..., R, n), outputs (..., R).
+def encode(centers, widths, outputs) -> np.ndarray:
+    """Flat gene vectors from rule parameters.
 
-    Layout: [centers rule-major (R n), widths rule-major (R n), outputs (R)].
+    Parameters
+    ----------
+    centers, widths : (..., R, n) array_like
+    outputs : (..., R) array_like
+        Leading axes (a population, or none) must agree.
+
+    Returns
+    -------
+    genes : (..., 2 R n + R) ndarray, float64
+        ``[centers (R n, rule-major), widths (R n, rule-major), outputs (R)]``.
     """
-    centers = np.asarray(centers, dtype=np.float64)
-    widths = np.asarray(widths, dtype=np.float64)
-    outputs = np.asarray(outputs, dtype=np.float64)
-    lead = centers.shape[:-2]
-    return np.concatenate(
-        [centers.reshape(lead + (-1,)), widths.reshape(lead + (-1,)), outputs.reshape(lead + (-1,))], axis=-1
-    )
+    c = np.asarray(centers, dtype=np.float64)
+    w = np.asarray(widths, dtype=np.float64)
+    y = np.asarray(outputs, dtype=np.float64)
+    if c.ndim < 2 or w.shape != c.shape or y.shape != c.shape[:-1]:
+        raise ValueError(
+            "encode needs centers and widths of one shape (..., R, n) and outputs (..., R), got "
+            f"{c.shape}, {w.shape} and {y.shape}"
+        )
+    lead, (R, n) = c.shape[:-2], c.shape[-2:]
+    return np.concatenate([c.reshape(*lead, R * n), w.reshape(*lead, R * n), y], axis=-1)
 
 
-def decode(genes: np.ndarray, n_rules: int, n_inputs: int):
-    """Inverse of :func:`encode`: (centers (..., R, n), widths (..., R, n), outputs (..., R))."""
-    genes = np.asarray(genes, dtype=np.float64)
-    R, n = n_rules, n_inputs
-    if genes.shape[-1] != n_genes(R, n):
-        raise ValueError(f"genes must have {n_genes(R, n)} entries for {R} rules and {n} inputs, "
-                         f"got {genes.shape[-1]}")
-    lead = genes.shape[:-1]
-    rn = R * n
-    return (
-        genes[..., :rn].reshape(lead + (R, n)),
-        genes[..., rn : 2 * rn].reshape(lead + (R, n)),
-        genes[..., 2 * rn :].reshape(lead + (R,)),
-    )
+def decode(genes, n_rules: int, n_inputs: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rule parameters from flat gene vectors (the inverse of :func:`encode`).
+
+    Parameters
+    ----------
+    genes : (..., 2 R n + R) array_like
+    n_rules, n_inputs : int
+        R and n.
+
+    Returns
+    -------
+    centers, widths : (..., R, n) ndarray
+    outputs : (..., R) ndarray
+        C-contiguous float64 copies, ready for :func:`population_cost`.
+    """
+    G = n_genes(n_rules, n_inputs)
+    g = np.asarray(genes, dtype=np.float64)
+    if g.ndim < 1 or g.shape[-1] != G:
+        raise ValueError(
+            f"genes must have {G} genes on the last axis for {n_rules} rules and {n_inputs} inputs, "
+            f"got shape {g.shape}"
+        )
+    R, n, lead = n_rules, n_inputs, g.shape[:-1]
+    centers = np.ascontiguousarray(g[..., : R * n].reshape(*lead, R, n))
+    widths = np.ascontiguousarray(g[..., R * n : 2 * R * n].reshape(*lead, R, n))
+    outputs = np.ascontiguousarray(g[..., 2 * R * n :])
+    return centers, widths, outputs
 
 
-def _population_arrays(centers, widths, outputs, inputs):
+# ----------------------------------------------------------------------------------------------
+# Population evaluation
+# ----------------------------------------------------------------------------------------------
+
+
+def _as_population(centers, widths, outputs, inputs, *, allow_single: bool):
+    """float64 C-contiguous (P, R, n), (P, R, n), (P, R), (N, n) and whether one system was given."""
     c = np.ascontiguousarray(centers, dtype=np.float64)
     w = np.ascontiguousarray(widths, dtype=np.float64)
     y = np.ascontiguousarray(outputs, dtype=np.float64)
     x = np.ascontiguousarray(inputs, dtype=np.float64)
-    single = c.ndim == 2
+    single = allow_single and c.ndim == 2
     if single:
         c, w, y = c[None], w[None], y[None]
-    if c.ndim != 3 or w.shape != c.shape or y.shape != c.shape[:2]:
-        raise ValueError(f"centers (P, R, n), widths (P, R, n) and outputs (P, R) must agree, got "
-                         f"{c.shape}, {w.shape}, {y.shape}")
-    if x.ndim != 2 or x.shape[1] != c.shape[2]:
-        raise ValueError(f"inputs must be (N, {c.shape[2]}), got {x.shape}")
+    expected = "(R, n) or (P, R, n)" if allow_single else "(P, R, n)"
+    if c.ndim != 3 or c.shape[1] < 1 or c.shape[2] < 1:
+        raise ValueError(f"centers must have shape {expected} with R, n >= 1, got {np.shape(centers)}")
+    P, R, n = c.shape
+    if w.shape != c.shape:
+        raise ValueError(f"widths must have the shape of centers {c.shape}, got {np.shape(widths)}")
+    if y.shape != (P, R):
+        raise ValueError(f"outputs must have shape {(P, R)} (one per rule), got {np.shape(outputs)}")
+    if x.ndim != 2 or x.shape[1] != n:
+        raise ValueError(f"inputs must have shape (N, {n}), got {np.shape(inputs)}")
     return c, w, y, x, single
 
 
 def evaluate_population(centers, widths, outputs, inputs, *, return_unfired: bool = False):
-    """Outputs of a population of fuzzy systems on N samples (equation 8).
+    """Outputs of P fuzzy systems on N samples (equations 5-8), nearest-rule fallback included.
 
     Parameters
     ----------
-    centers : (P, R, n) ndarray
-        c_iL of every chromosome.
-    widths : (P, R, n) ndarray
-        w_iL, > 0 (the GA keeps them positive).
-    outputs : (P, R) ndarray
-        y_L, the rules' output centers.
-    inputs : (N, n) ndarray
+    centers, widths : (P, R, n) array_like
+        Membership centers ``c_iL`` and full base widths ``w_iL`` (> 0) of every chromosome, in
+        the (normalized) units of ``inputs``. A single system may be given as (R, n).
+    outputs : (P, R) array_like
+        Output centers ``y_L`` ((R,) for a single system).
+    inputs : (N, n) array_like
+        Samples, one per row.
     return_unfired : bool
-        Also return the (P, N) mask of samples where no rule fired (fallback used).
+        Also return the mask of samples where no rule fired (the fallback was used).
 
     Returns
     -------
-    (P, N) ndarray, and the mask if asked. A single system ((R, n), (R, n), (R,)) gives (N,).
+    out : (P, N) ndarray, or (N,) for a single system
+    unfired : (P, N) or (N,) bool ndarray
+        Only with ``return_unfired``.
     """
-    c, w, y, x, single = _population_arrays(centers, widths, outputs, inputs)
-    evaluate = _kernels.evaluate_jit if _kernels.HAVE_NUMBA else _kernels.evaluate_numpy
-    out, unfired = evaluate(c, w, y, x)
+    c, w, y, x, single = _as_population(centers, widths, outputs, inputs, allow_single=True)
+    if x.shape[0] == 0:
+        out, unfired = np.empty((c.shape[0], 0)), np.zeros((c.shape[0], 0), dtype=bool)
+    elif _kernels.HAVE_NUMBA:
+        out, unfired = _kernels.evaluate_jit(c, w, y, x)
+    else:
+        out, unfired = _kernels.evaluate_numpy(c, w, y, x)
     if single:
         out, unfired = out[0], unfired[0]
     return (out, unfired) if return_unfired else out
 
 
-def population_cost(centers, widths, outputs, inputs, targets):
-    """Mean squared error of every chromosome over the samples, fused (the GA's hot path).
+def population_cost(centers, widths, outputs, inputs, targets, *, parallel: bool = False):
+    """Mean squared error of every chromosome against the targets: the GA's cost.
+
+    One fused pass per chromosome (no (P, N) temporaries in the compiled path).
+
+    Parameters
+    ----------
+    centers, widths : (P, R, n) array_like
+    outputs : (P, R) array_like
+    inputs : (N, n) array_like
+        N >= 1 samples (the identification window).
+    targets : (N,) array_like
+        Desired outputs (for the inverse model: the applied voltages, V).
+    parallel : bool
+        Spread the chromosomes over numba's threads. Off by default; the results are identical
+        either way (every chromosome is computed by one thread in the same order).
 
     Returns
     -------
     cost : (P,) ndarray
+        ``mean((f(x) - t)**2)`` over the samples, in the squared units of ``targets``.
     unfired : (P,) int ndarray
-        Samples where no rule fired.
+        Samples where no rule fired (the nearest-rule fallback was used).
     """
-    c, w, y, x, _ = _population_arrays(centers, widths, outputs, inputs)
+    c, w, y, x, _ = _as_population(centers, widths, outputs, inputs, allow_single=False)
     t = np.ascontiguousarray(targets, dtype=np.float64)
-    if t.shape != (x.shape[0],):
-        raise ValueError(f"targets must be ({x.shape[0]},), got {t.shape}")
-    cost = _kernels.cost_jit if _kernels.HAVE_NUMBA else _kernels.cost_numpy
-    return cost(c, w, y, x, t)
+    if t.shape != (x.shape[0],) or x.shape[0] == 0:
+        raise ValueError(f"targets must have shape ({x.shape[0]},) with at least one sample, got {t.shape}")
+    if not _kernels.HAVE_NUMBA:
+        return _kernels.cost_numpy(c, w, y, x, t)
+    if parallel:
+        return _kernels.cost_jit_parallel(c, w, y, x, t)
+    return _kernels.cost_jit(c, w, y, x, t)
 
 
-def evaluate_population_reference(centers, widths, outputs, inputs):
-    """Plain per-chromosome, per-sample, per-rule loop: obviously correct, slow; the test oracle.
+def evaluate_population_reference(centers, widths, outputs, inputs, *, return_unfired: bool = False):
+    """Plain loops over chromosomes, samples, rules and inputs: slow, obviously right; the oracle.
 
-    Returns ``(out (P, N), unfired (P, N))``.
+    Same parameters, returns and floating-point operations as :func:`evaluate_population`.
     """
-    c, w, y, x, _ = _population_arrays(centers, widths, outputs, inputs)
+    c, w, y, x, single = _as_population(centers, widths, outputs, inputs, allow_single=True)
     P, R, n = c.shape
     N = x.shape[0]
+    c, w, y, x = c.tolist(), w.tolist(), y.tolist(), x.tolist()  # Python floats: IEEE doubles
     out = np.empty((P, N))
     unfired = np.zeros((P, N), dtype=bool)
     for p in range(P):
         for s in range(N):
             num = 0.0
             den = 0.0
-            for r in range(R):
+            for L in range(R):
                 fire = 1.0
                 for i in range(n):
-                    fire *= max(0.0, 1.0 - abs(x[s, i] - c[p, r, i]) * (2.0 / w[p, r, i]))
-                num += y[p, r] * fire
+                    mu = 1.0 - abs(x[s][i] - c[p][L][i]) * (2.0 / w[p][L][i])
+                    fire *= max(mu, 0.0)
+                num += y[p][L] * fire
                 den += fire
             if den > 0.0:
                 out[p, s] = num / den
             else:
-                dist = [max(abs(x[s, i] - c[p, r, i]) * (2.0 / w[p, r, i]) for i in range(n)) for r in range(R)]
-                out[p, s] = y[p, int(np.argmin(dist))]
+                dist = [
+                    max(abs(x[s][i] - c[p][L][i]) * (2.0 / w[p][L][i]) for i in range(n)) for L in range(R)
+                ]
+                out[p, s] = y[p][dist.index(min(dist))]  # index(): the first, lowest rule, on ties
                 unfired[p, s] = True
-    return out, unfired
+    if single:
+        out, unfired = out[0], unfired[0]
+    return (out, unfired) if return_unfired else out
 
 
-def _check_array(name, value, shape, *, positive=False) -> np.ndarray:
+# ----------------------------------------------------------------------------------------------
+# One fuzzy system with its input scaling, saved as a JSON rule table
+# ----------------------------------------------------------------------------------------------
+
+
+def _checked_array(value, name: str, shape: tuple, *, positive: bool = False) -> np.ndarray:
     try:
         a = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"FuzzySystem.{name} must be numbers") from None
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be an array of numbers, got {value!r:.80}") from exc
     if a.shape != shape:
-        raise ValueError(f"FuzzySystem.{name} must have shape {shape}, got {a.shape}")
+        raise ValueError(f"{name} must have shape {shape}, got {a.shape}")
     if not np.all(np.isfinite(a)):
-        raise ValueError(f"FuzzySystem.{name} must be finite")
-    if positive and not np.all(a > 0):
-        raise ValueError(f"FuzzySystem.{name} must be > 0 everywhere")
-    a.flags.writeable = False
+        raise ValueError(f"{name} must be finite, got {a[~np.isfinite(a)][0]!r}")
+    if positive and not (np.all(a > 0.0) and np.all(np.isfinite(2.0 / a))):
+        raise ValueError(f"{name} must be positive (and not subnormal), got {a[~(a > 0.0)].ravel()[:1]!r}")
+    a.setflags(write=False)
     return a
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class FuzzySystem:
-    """One fuzzy system: the rule table and the input scaling, in physical units at the boundary.
+    """A fuzzy system (R rules over n inputs) with the scaling of its inputs.
 
-    Inputs are normalized as ``(x - input_offset) / input_scale`` before the rules see them;
-    centers and widths live in normalized units, output centers in the output's units.
+    The rules work on normalized inputs ``(x - input_offset) / input_scale``; calling the system
+    applies the scaling, so it takes and returns physical units.
+
+    Attributes
+    ----------
+    centers : (R, n) ndarray
+        Membership centers ``c_iL`` (normalized units).
+    widths : (R, n) ndarray
+        Full base widths ``w_iL`` > 0 (normalized units).
+    outputs : (R,) ndarray
+        Output centers ``y_L`` (units of the output, e.g. V).
+    input_offset, input_scale : (n,) ndarray
+        Normalization of the physical inputs; default 0 and 1 (inputs already normalized).
+    input_names : tuple of str
+        One name per input; default ``("x0", "x1", ...)``.
+    output_name : str
+    metadata : dict
+        Free-form, JSON-serializable information saved with the system (e.g. how it was trained).
     """
 
     centers: np.ndarray
@@ -199,21 +336,25 @@ class FuzzySystem:
     def __post_init__(self):
         c = np.asarray(self.centers)
         if c.ndim != 2 or c.shape[0] < 1 or c.shape[1] < 1:
-            raise ValueError(f"FuzzySystem.centers must be (R, n) with R, n >= 1, got shape {c.shape}")
+            raise ValueError(f"centers must have shape (R, n) with R, n >= 1, got {c.shape}")
         R, n = c.shape
-        object.__setattr__(self, "centers", _check_array("centers", self.centers, (R, n)))
-        object.__setattr__(self, "widths", _check_array("widths", self.widths, (R, n), positive=True))
-        object.__setattr__(self, "outputs", _check_array("outputs", self.outputs, (R,)))
-        off = np.zeros(n) if self.input_offset is None else self.input_offset
+        offset = np.zeros(n) if self.input_offset is None else self.input_offset
         scale = np.ones(n) if self.input_scale is None else self.input_scale
-        object.__setattr__(self, "input_offset", _check_array("input_offset", off, (n,)))
-        object.__setattr__(self, "input_scale", _check_array("input_scale", scale, (n,), positive=True))
-        names = tuple(self.input_names) or tuple(f"x{i}" for i in range(n))
+        names = tuple(self.input_names) if len(self.input_names) else tuple(f"x{i}" for i in range(n))
         if len(names) != n or not all(isinstance(s, str) for s in names):
-            raise ValueError(f"FuzzySystem.input_names must be {n} strings, got {names!r}")
-        object.__setattr__(self, "input_names", names)
+            raise ValueError(f"input_names must be {n} strings, got {self.input_names!r}")
+        if not isinstance(self.output_name, str):
+            raise ValueError(f"output_name must be a string, got {self.output_name!r}")
         if not isinstance(self.metadata, dict):
-            raise ValueError("FuzzySystem.metadata must be a dict")
+            raise ValueError(f"metadata must be a dict, got {type(self.metadata).__name__}")
+        set_ = object.__setattr__
+        set_(self, "centers", _checked_array(self.centers, "centers", (R, n)))
+        set_(self, "widths", _checked_array(self.widths, "widths", (R, n), positive=True))
+        set_(self, "outputs", _checked_array(self.outputs, "outputs", (R,)))
+        set_(self, "input_offset", _checked_array(offset, "input_offset", (n,)))
+        set_(self, "input_scale", _checked_array(scale, "input_scale", (n,), positive=True))
+        set_(self, "input_names", names)
+        set_(self, "metadata", dict(self.metadata))
 
     @property
     def n_rules(self) -> int:
@@ -223,85 +364,197 @@ class FuzzySystem:
     def n_inputs(self) -> int:
         return self.centers.shape[1]
 
+    def __repr__(self) -> str:
+        return (
+            f"FuzzySystem(n_rules={self.n_rules}, n_inputs={self.n_inputs}, "
+            f"input_names={self.input_names!r}, output_name={self.output_name!r})"
+        )
+
     def normalize(self, x) -> np.ndarray:
+        """Inputs in the rules' units: ``(x - input_offset) / input_scale``; x (..., n)."""
         return (np.asarray(x, dtype=np.float64) - self.input_offset) / self.input_scale
 
     def evaluate(self, x, *, return_unfired: bool = False):
-        """Output for physical inputs x (N, n) -> (N,) (and the unfired mask if asked)."""
-        x = np.atleast_2d(np.asarray(x, dtype=np.float64))
-        return evaluate_population(self.centers, self.widths, self.outputs, self.normalize(x),
-                                   return_unfired=return_unfired)
+        """Output for physical inputs x (N, n) -> (N,), or x (n,) -> float.
+
+        With ``return_unfired`` also the mask (N,) (or a bool) of samples where no rule fired
+        and the nearest rule's output was used.
+        """
+        xa = np.asarray(x, dtype=np.float64)
+        n = self.n_inputs
+        if xa.shape not in ((n,),) and (xa.ndim != 2 or xa.shape[1] != n):
+            raise ValueError(f"x must have shape (N, {n}) or ({n},), got {xa.shape}")
+        if not np.all(np.isfinite(xa)):
+            raise ValueError("x must be finite")
+        out, unfired = evaluate_population(
+            self.centers, self.widths, self.outputs, np.atleast_2d(self.normalize(xa)), return_unfired=True
+        )
+        if xa.ndim == 1:
+            out, unfired = float(out[0]), bool(unfired[0])
+        return (out, unfired) if return_unfired else out
 
     def __call__(self, x):
-        x = np.asarray(x, dtype=np.float64)
-        out = self.evaluate(x)
-        return float(out[0]) if x.ndim == 1 else out
+        """Output for physical inputs x (N, n) -> (N,), or x (n,) -> float."""
+        return self.evaluate(x)
+
+    # -- genes ----------------------------------------------------------------------------------
 
     def to_genes(self) -> np.ndarray:
+        """The chromosome of this system, (2 R n + R,); see :func:`encode`."""
         return encode(self.centers, self.widths, self.outputs)
 
     @classmethod
-    def from_genes(cls, genes, n_rules: int, n_inputs: int, **kwargs) -> FuzzySystem:
+    def from_genes(
+        cls,
+        genes,
+        n_rules: int,
+        n_inputs: int,
+        *,
+        input_offset=None,
+        input_scale=None,
+        input_names: tuple = (),
+        output_name: str = "y",
+        metadata: dict | None = None,
+    ) -> FuzzySystem:
+        """The system of one chromosome (2 R n + R,), with its input scaling."""
+        genes = np.asarray(genes, dtype=np.float64)
+        if genes.ndim != 1:
+            raise ValueError(f"genes must be one chromosome (G,), got shape {genes.shape}")
         c, w, y = decode(genes, n_rules, n_inputs)
-        return cls(centers=c, widths=w, outputs=y, **kwargs)
+        return cls(
+            c,
+            w,
+            y,
+            input_offset=input_offset,
+            input_scale=input_scale,
+            input_names=input_names,
+            output_name=output_name,
+            metadata={} if metadata is None else metadata,
+        )
+
+    # -- JSON rule table ------------------------------------------------------------------------
 
     def to_dict(self) -> dict:
+        """JSON-ready rule table: per rule its centers, widths and output; scaling; metadata."""
         return {
-            "format": "genfuzzy.FuzzySystem",
+            "format": _FORMAT_NAME,
             "version": FORMAT_VERSION,
             "n_rules": self.n_rules,
             "n_inputs": self.n_inputs,
             "input_names": list(self.input_names),
             "output_name": self.output_name,
             "input_scaling": {"offset": self.input_offset.tolist(), "scale": self.input_scale.tolist()},
+            "metadata": _json_ready(self.metadata),
             "rules": [
-                {"centers": self.centers[r].tolist(), "widths": self.widths[r].tolist(),
-                 "output": float(self.outputs[r])}
-                for r in range(self.n_rules)
+                {"centers": c, "widths": w, "output": y}
+                for c, w, y in zip(
+                    self.centers.tolist(), self.widths.tolist(), self.outputs.tolist(), strict=True
+                )
             ],
-            "metadata": self.metadata,
         }
 
     @classmethod
-    def from_dict(cls, data) -> FuzzySystem:
-        if not isinstance(data, dict) or data.get("format") != "genfuzzy.FuzzySystem":
-            raise ValueError("not a genfuzzy fuzzy-system file (missing format 'genfuzzy.FuzzySystem')")
-        if data.get("version") != FORMAT_VERSION:
-            raise ValueError(f"unsupported fuzzy-system file version {data.get('version')!r}")
-        try:
-            rules = data["rules"]
-            R, n = int(data["n_rules"]), int(data["n_inputs"])
-            if not isinstance(rules, list) or len(rules) != R:
-                raise ValueError(f"the file says {R} rules but holds {len(rules) if isinstance(rules, list) else 0}")
-            centers = [r["centers"] for r in rules]
-            widths = [r["widths"] for r in rules]
-            outputs = [r["output"] for r in rules]
-            scaling = data["input_scaling"]
-            return cls(
-                centers=np.array(centers, dtype=float).reshape(R, n) if np.size(centers) == R * n else centers,
-                widths=np.array(widths, dtype=float).reshape(R, n) if np.size(widths) == R * n else widths,
-                outputs=outputs,
-                input_offset=scaling["offset"],
-                input_scale=scaling["scale"],
-                input_names=tuple(data.get("input_names", ())),
-                output_name=str(data.get("output_name", "y")),
-                metadata=dict(data.get("metadata", {})),
+    def from_dict(cls, data: dict) -> FuzzySystem:
+        """Inverse of :meth:`to_dict`; validates everything and raises ValueError on bad data."""
+        if not isinstance(data, dict):
+            raise ValueError(f"a fuzzy system must be a JSON object, got {type(data).__name__}")
+        if data.get("format") != _FORMAT_NAME:
+            raise ValueError(
+                f"not a fuzzy system: 'format' must be {_FORMAT_NAME!r}, got {data.get('format')!r}"
             )
-        except (KeyError, TypeError) as exc:
-            raise ValueError(f"corrupted fuzzy-system file: missing or malformed {exc}") from None
+        if data.get("version") != FORMAT_VERSION:
+            raise ValueError(
+                f"unsupported fuzzy-system format version {data.get('version')!r} "
+                f"(this genfuzzy reads version {FORMAT_VERSION})"
+            )
+        missing = [k for k in ("n_rules", "n_inputs", "input_scaling", "rules") if k not in data]
+        if missing:
+            raise ValueError(f"fuzzy system is missing {', '.join(map(repr, missing))}")
+        scaling = data["input_scaling"]
+        if not isinstance(scaling, dict) or not {"offset", "scale"} <= scaling.keys():
+            raise ValueError("'input_scaling' must be an object with 'offset' and 'scale'")
+        R, n = data["n_rules"], data["n_inputs"]
+        n_genes(R, n)  # positive integers
+        rules = data["rules"]
+        if not isinstance(rules, list) or len(rules) != R:
+            got = len(rules) if isinstance(rules, list) else type(rules).__name__
+            raise ValueError(f"'rules' must be a list of n_rules = {R} rules, got {got}")
+        for L, rule in enumerate(rules):
+            if not isinstance(rule, dict) or not {"centers", "widths", "output"} <= rule.keys():
+                raise ValueError(f"rule {L} must be an object with 'centers', 'widths' and 'output'")
+        centers = [_numbers(r["centers"], f"rule {L} centers") for L, r in enumerate(rules)]
+        widths = [_numbers(r["widths"], f"rule {L} widths") for L, r in enumerate(rules)]
+        outputs = [_number(r["output"], f"rule {L} output") for L, r in enumerate(rules)]
+        for L in range(R):
+            if len(centers[L]) != n or len(widths[L]) != n:
+                raise ValueError(
+                    f"rule {L} must have n_inputs = {n} centers and widths, "
+                    f"got {len(centers[L])} and {len(widths[L])}"
+                )
+        metadata = data.get("metadata", {})
+        return cls(
+            centers=_checked_array(centers, "centers", (R, n)),
+            widths=_checked_array(widths, "widths", (R, n), positive=True),
+            outputs=outputs,
+            input_offset=_numbers(scaling["offset"], "input_scaling offset"),
+            input_scale=_numbers(scaling["scale"], "input_scaling scale"),
+            input_names=tuple(data.get("input_names", ())),
+            output_name=data.get("output_name", "y"),
+            metadata=metadata,
+        )
 
-    def save(self, path) -> None:
-        Path(path).write_text(json.dumps(self.to_dict(), indent=1, allow_nan=False) + "\n")
+    def save(self, path: str | PathLike) -> None:
+        """Write the rule table as JSON (one rule per line; floats round-trip exactly)."""
+        d = self.to_dict()
+        rules = d.pop("rules")
+        try:
+            head = [f"  {json.dumps(k)}: {json.dumps(v, allow_nan=False)}" for k, v in d.items()]
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"metadata must be JSON-serializable: {exc}") from exc
+        body = ",\n".join(f"    {json.dumps(r, allow_nan=False)}" for r in rules)
+        text = "{\n" + ",\n".join(head) + ',\n  "rules": [\n' + body + "\n  ]\n}\n"
+        with open(path, "w", encoding="utf-8") as fh:
+            fh.write(text)
 
     @classmethod
-    def load(cls, path) -> FuzzySystem:
-        try:
-            text = Path(path).read_text()
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ValueError(f"cannot read fuzzy-system file {str(path)!r}: {exc}") from None
+    def load(cls, path: str | PathLike) -> FuzzySystem:
+        """Read a rule table written by :meth:`save`; ValueError on a corrupted or invalid file."""
+        with open(path, encoding="utf-8") as fh:
+            text = fh.read()
         try:
             data = json.loads(text)
         except json.JSONDecodeError as exc:
-            raise ValueError(f"fuzzy-system file {str(path)!r} is not valid JSON (truncated?): {exc}") from None
-        return cls.from_dict(data)
+            raise ValueError(
+                f"{path}: not a valid fuzzy-system JSON file (truncated or corrupted?): {exc}"
+            ) from exc
+        try:
+            return cls.from_dict(data)
+        except ValueError as exc:
+            raise ValueError(f"{path}: {exc}") from exc
 
+
+def _number(value, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{name} must be a number, got {value!r:.80}")
+    return float(value)
+
+
+def _numbers(value, name: str) -> list:
+    if not isinstance(value, list):
+        raise ValueError(f"{name} must be a list of numbers, got {value!r:.80}")
+    return [_number(v, f"{name}[{i}]") for i, v in enumerate(value)]
+
+
+def _json_ready(value: Any) -> Any:
+    """NumPy scalars and arrays in metadata become plain JSON values."""
+    if isinstance(value, dict):
+        return {str(k): _json_ready(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_ready(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ValueError(f"metadata must be JSON-serializable: non-finite float {value!r}")
+    return value

@@ -1,0 +1,472 @@
+"""Compiled kernels for the fuzzy system of :mod:`genfuzzy.fuzzy` (paper Section IV, eqs. 5-8).
+
+Everything here evaluates a population of P fuzzy systems (R rules over n inputs) on N samples:
+triangular membership ``mu = max(0, 1 - |x - c| * h)`` with ``h = 2 / w``, firing = product over
+the inputs in input order, center-average output ``sum_L y_L fire_L / sum_L fire_L`` summed in rule
+order, and the nearest-rule fallback where no rule fires (see :mod:`genfuzzy.fuzzy`). The kernels do
+the floating-point operations of the plain reference (:func:`genfuzzy.fuzzy.evaluate_population_reference`)
+in the same order and without contraction or reassociation (``fastmath=False``), so they agree with
+it bit for bit on the outputs; only the final mean of the squared errors may differ in the last ulp
+from ``np.mean`` (sequential sum here, pairwise in NumPy).
+
+How the fast kernel avoids work
+-------------------------------
+Most rules do not fire for most samples once the widths are trained. The samples are ordered once
+per call (shared by all P chromosomes) into a k-d tree whose leaves are blocks of ``BLOCK`` samples
+with a tight bounding box in every input. For each chromosome and block, a test vectorized over the
+rules drops every rule whose support misses the block's box in some input: the test evaluates the
+membership at the box corner nearest the center with the same floating-point expression as the
+kernel, and the computed membership is monotone in x, so a dropped rule has exactly zero firing for
+every sample in the block. For each surviving (block, rule) pair the firing is computed
+branch-free over the block's samples, two or three inputs per pass over a block-sized buffer (the
+inputs are padded to a whole number of passes with identity inputs, ``h = 0`` so ``mu = 1``
+exactly), which the compiler vectorizes.
+
+Measured variants (median of 300 calls, one core of the 2-core Xeon this was written on, cost of
+P = 40 children, R = 60, n = 6, N = 400, the peers' data from ``bench_peers.make_data`` and
+``make_population``; ms per call):
+
+=====================================================================  ========  ========
+variant                                                                 wide      narrow
+=====================================================================  ========  ========
+plain NumPy broadcasting, peers' ``mse_population`` ((P, R, N, n))      93        94
+NumPy fallback here (loop over rules, broadcast over (P, N))            18        23
+naive fused loop: p, sample, rule, input, early exit                    5.9       5.3
+rules outer, samples inner (transposed x), early exit                   4.5       3.5
+samples sorted by x0, binary-searched range per rule, early exit        5.3       3.2
+  same, branch-free passes over the range (vectorized)                  1.29      1.5
+dense branch-free passes over all samples (vectorized)                  1.29      2.2
+dense, all six inputs in one pass (n = 6 hard-coded)                    1.03      1.8
+k-d blocks of 16, box test, one pass per input                          1.15      0.56
+k-d blocks of 16, box test, 3 inputs per pass (kept)                    0.92      0.50
+=====================================================================  ========  ========
+
+"wide" is the peers' population (widths U(0.6, 1.4) on inputs in [0, 1]: 46 % of the (rule,
+sample) pairs fire), "narrow" the same centers with trained-like widths U(0.1, 0.3) (4 % fire, 6 %
+of the samples fire no rule and take the nearest-rule fallback). The dense floor of this exact
+(no fused multiply-add) arithmetic is about 1 ms for 256-bit vectors; the blocks get under it by
+skipping the (block, rule) pairs that cannot fire.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+__all__ = ["HAVE_NUMBA", "BLOCK", "cost_numpy", "evaluate_numpy", "cost_jit", "evaluate_jit"]
+
+try:  # pragma: no cover - exercised by the import itself
+    if os.environ.get("GENFUZZY_DISABLE_JIT") == "1":
+        raise ImportError
+    import numba
+
+    HAVE_NUMBA = True
+except ImportError:  # pragma: no cover
+    numba = None
+    HAVE_NUMBA = False
+
+#: Samples per k-d leaf: small blocks prune more (block, rule) pairs, large ones pay less overhead
+#: per pair (16: 0.89 ms, 24: 0.82, 32: 0.83, 40: 0.81, 48: 0.82, 64: 0.86 on the wide case below).
+BLOCK = 40
+
+
+def _njit(*args, **kwargs):
+    """``numba.njit(cache=True, fastmath=False)``, or the plain function when numba is off."""
+    if HAVE_NUMBA:
+        return numba.njit(*args, cache=True, fastmath=False, **kwargs)
+    return lambda f: f
+
+
+_prange = numba.prange if HAVE_NUMBA else range
+
+
+# ----------------------------------------------------------------------------------------------
+# NumPy fallback: loop over rules, broadcast over (P, N); the same operations in the same order
+# ----------------------------------------------------------------------------------------------
+
+
+def evaluate_numpy(c, w, y, x):
+    """Outputs (P, N) and unfired mask (P, N) of P systems; c, w (P, R, n), y (P, R), x (N, n)."""
+    P, R, n = c.shape
+    N = x.shape[0]
+    h = 2.0 / w
+    xT = x.T
+    num = np.zeros((P, N))
+    den = np.zeros((P, N))
+    for L in range(R):
+        fire = np.maximum(1.0 - np.abs(xT[0] - c[:, L, 0, None]) * h[:, L, 0, None], 0.0)
+        for i in range(1, n):
+            fire *= np.maximum(1.0 - np.abs(xT[i] - c[:, L, i, None]) * h[:, L, i, None], 0.0)
+        num += y[:, L, None] * fire
+        den += fire
+    unfired = den == 0.0
+    out = np.divide(num, den, out=np.zeros((P, N)), where=~unfired)
+    pp, ss = np.nonzero(unfired)
+    for a in range(0, len(pp), 1024):  # chunks bound the (K, R, n) temporary
+        p, s = pp[a : a + 1024], ss[a : a + 1024]
+        dist = (np.abs(x[s][:, None, :] - c[p]) * h[p]).max(axis=-1)  # (K, R), Chebyshev
+        out[p, s] = y[p, np.argmin(dist, axis=-1)]  # argmin: ties -> lowest rule index
+    return out, unfired
+
+
+def cost_numpy(c, w, y, x, t):
+    """Mean squared error (P,) and unfired count (P,) of P systems against targets t (N,)."""
+    out, unfired = evaluate_numpy(c, w, y, x)
+    return np.mean((out - t) ** 2, axis=1), unfired.sum(axis=1)
+
+
+# ----------------------------------------------------------------------------------------------
+# Compiled kernels
+# ----------------------------------------------------------------------------------------------
+
+
+@_njit
+def _block_layout(x, block, n_pad):
+    """Order the samples into k-d leaves of exactly ``block`` samples.
+
+    Returns ``rank`` (N,): position of each sample in the blocked order; ``xb`` (nb, n_pad, block):
+    the inputs per block, input-major, rows ``n..n_pad-1`` zero; ``lo``, ``hi`` (n, nb): the boxes.
+    N is padded to a whole number of blocks with copies of the last sample (results discarded).
+    """
+    N, n = x.shape
+    nb = (N + block - 1) // block
+    npad = nb * block
+    order = np.empty(npad, np.int64)
+    for k in range(npad):
+        order[k] = min(k, N - 1)
+    key = np.empty(npad)
+    tmp = np.empty(npad, np.int64)
+    stack = np.empty((nb + 1, 2), np.int64)  # depth-first: at most nb pending ranges
+    stack[0, 0] = 0
+    stack[0, 1] = nb
+    sp = 1
+    while sp > 0:
+        sp -= 1
+        b0 = stack[sp, 0]
+        b1 = stack[sp, 1]
+        if b1 - b0 < 2:
+            continue
+        s0 = b0 * block
+        m = (b1 - b0) * block
+        # split along the input of largest spread, at a block boundary near the median
+        best = -1.0
+        d = 0
+        for i in range(n):
+            lo = np.inf
+            hi = -np.inf
+            for k in range(s0, s0 + m):
+                v = x[order[k], i]
+                lo = min(lo, v)
+                hi = max(hi, v)
+            if hi - lo > best:
+                best = hi - lo
+                d = i
+        for k in range(m):
+            key[k] = x[order[s0 + k], d]
+        o = np.argsort(key[:m], kind="mergesort")
+        for k in range(m):
+            tmp[k] = order[s0 + o[k]]
+        for k in range(m):
+            order[s0 + k] = tmp[k]
+        bm = b0 + (b1 - b0) // 2
+        stack[sp, 0] = b0
+        stack[sp, 1] = bm
+        stack[sp + 1, 0] = bm
+        stack[sp + 1, 1] = b1
+        sp += 2
+    rank = np.empty(N, np.int64)
+    for k in range(npad - 1, -1, -1):
+        rank[order[k]] = k
+    xb = np.zeros((nb, n_pad, block))
+    lo = np.empty((n, nb))
+    hi = np.empty((n, nb))
+    for b in range(nb):
+        for i in range(n):
+            lo_i = np.inf
+            hi_i = -np.inf
+            for j in range(block):
+                v = x[order[b * block + j], i]
+                xb[b, i, j] = v
+                lo_i = min(lo_i, v)
+                hi_i = max(hi_i, v)
+            lo[i, b] = lo_i
+            hi[i, b] = hi_i
+    return rank, xb, lo, hi
+
+
+@_njit
+def _block_size(N):
+    """BLOCK, or N rounded up to a multiple of 4 when smaller (one block, little padding)."""
+    return min(BLOCK, 4 * ((N + 3) // 4))
+
+
+@_njit(inline="always")
+def _mu(x, c, h):
+    return max(1.0 - abs(x - c) * h, 0.0)
+
+
+@_njit
+def _input_padding(n):
+    """Inputs the block kernels see: 4 (n <= 4), 6 (n = 5, 6), else a multiple of 3."""
+    if n <= 4:
+        return 4
+    if n <= 6:
+        return 6
+    return 3 * ((n + 2) // 3)
+
+
+@_njit
+def _active_rules(b, lo, hi, cT, hT, g, active):
+    """Rules that may fire in block b, ascending; the others fire exactly 0 on the whole block.
+
+    g_L = max_i h_iL * (distance from c_iL to the box [lo_ib, hi_ib]); g_L >= 1 means that the
+    computed membership of input i is 0 at the box corner nearest c_iL, hence on the whole box.
+    """
+    n = lo.shape[0]
+    R = cT.shape[1]
+    lo_i = lo[0, b]
+    hi_i = hi[0, b]
+    for L in range(R):
+        g[L] = max(lo_i - cT[0, L], cT[0, L] - hi_i) * hT[0, L]
+    for i in range(1, n):
+        lo_i = lo[i, b]
+        hi_i = hi[i, b]
+        for L in range(R):
+            g[L] = max(g[L], max(lo_i - cT[i, L], cT[i, L] - hi_i) * hT[i, L])
+    n_active = 0
+    for L in range(R):
+        active[n_active] = L
+        n_active += g[L] < 1.0
+    return n_active
+
+
+# The block kernels: for each block, the active rules in ascending order, and for each of them
+# one branch-free loop over the block's samples computing the firing (product over the inputs in
+# input order) and adding it to num and den. Each loop is written out with its inputs as scalars
+# and rows: helper functions taking array views, or the mode as an argument, ran 2-10 times slower
+# (reference counting of the views and lost vectorization).
+
+
+@_njit
+def _blocks4(y, xb, lo, hi, num, den, cT, hT, g, active, f):
+    nb, _, block = xb.shape
+    for b in range(nb):
+        n_active = _active_rules(b, lo, hi, cT, hT, g, active)
+        x0 = xb[b, 0]
+        x1 = xb[b, 1]
+        x2 = xb[b, 2]
+        x3 = xb[b, 3]
+        nv = num[b * block : (b + 1) * block]
+        dv = den[b * block : (b + 1) * block]
+        nv[:] = 0.0
+        dv[:] = 0.0
+        for q in range(n_active):
+            L = active[q]
+            yL = y[L]
+            c0, h0, c1, h1 = cT[0, L], hT[0, L], cT[1, L], hT[1, L]
+            c2, h2, c3, h3 = cT[2, L], hT[2, L], cT[3, L], hT[3, L]
+            for k in range(block):
+                v = ((_mu(x0[k], c0, h0) * _mu(x1[k], c1, h1)) * _mu(x2[k], c2, h2)) * _mu(x3[k], c3, h3)
+                nv[k] += yL * v
+                dv[k] += v
+
+
+@_njit
+def _blocks6(y, xb, lo, hi, num, den, cT, hT, g, active, f):
+    nb, _, block = xb.shape
+    for b in range(nb):
+        n_active = _active_rules(b, lo, hi, cT, hT, g, active)
+        x0 = xb[b, 0]
+        x1 = xb[b, 1]
+        x2 = xb[b, 2]
+        x3 = xb[b, 3]
+        x4 = xb[b, 4]
+        x5 = xb[b, 5]
+        nv = num[b * block : (b + 1) * block]
+        dv = den[b * block : (b + 1) * block]
+        nv[:] = 0.0
+        dv[:] = 0.0
+        for q in range(n_active):
+            L = active[q]
+            yL = y[L]
+            c0, h0, c1, h1 = cT[0, L], hT[0, L], cT[1, L], hT[1, L]
+            c2, h2, c3, h3 = cT[2, L], hT[2, L], cT[3, L], hT[3, L]
+            c4, h4, c5, h5 = cT[4, L], hT[4, L], cT[5, L], hT[5, L]
+            for k in range(block):
+                v = (
+                    (((_mu(x0[k], c0, h0) * _mu(x1[k], c1, h1)) * _mu(x2[k], c2, h2)) * _mu(x3[k], c3, h3))
+                    * _mu(x4[k], c4, h4)
+                ) * _mu(x5[k], c5, h5)
+                nv[k] += yL * v
+                dv[k] += v
+
+
+@_njit
+def _blocks_chain(y, xb, lo, hi, num, den, cT, hT, g, active, f):
+    """Any n (padded to a multiple of 3, at least 9): three inputs per pass through ``f``."""
+    nb, n_pad, block = xb.shape
+    for b in range(nb):
+        n_active = _active_rules(b, lo, hi, cT, hT, g, active)
+        xs = xb[b]
+        nv = num[b * block : (b + 1) * block]
+        dv = den[b * block : (b + 1) * block]
+        nv[:] = 0.0
+        dv[:] = 0.0
+        for q in range(n_active):
+            L = active[q]
+            yL = y[L]
+            xa, xb_, xc = xs[0], xs[1], xs[2]
+            ca, ha, cb, hb, cc, hc = cT[0, L], hT[0, L], cT[1, L], hT[1, L], cT[2, L], hT[2, L]
+            for k in range(block):
+                f[k] = (_mu(xa[k], ca, ha) * _mu(xb_[k], cb, hb)) * _mu(xc[k], cc, hc)
+            for i in range(3, n_pad - 3, 3):
+                xa, xb_, xc = xs[i], xs[i + 1], xs[i + 2]
+                ca, ha, cb, hb = cT[i, L], hT[i, L], cT[i + 1, L], hT[i + 1, L]
+                cc, hc = cT[i + 2, L], hT[i + 2, L]
+                for k in range(block):
+                    f[k] = ((f[k] * _mu(xa[k], ca, ha)) * _mu(xb_[k], cb, hb)) * _mu(xc[k], cc, hc)
+            i = n_pad - 3
+            xa, xb_, xc = xs[i], xs[i + 1], xs[i + 2]
+            ca, ha, cb, hb = cT[i, L], hT[i, L], cT[i + 1, L], hT[i + 1, L]
+            cc, hc = cT[i + 2, L], hT[i + 2, L]
+            for k in range(block):
+                v = ((f[k] * _mu(xa[k], ca, ha)) * _mu(xb_[k], cb, hb)) * _mu(xc[k], cc, hc)
+                nv[k] += yL * v
+                dv[k] += v
+
+
+@_njit
+def _fire_sums(c, w, y, xb, lo, hi, num, den, cT, hT, g, active, f):
+    """Sums ``num = sum_L y_L fire_L`` and ``den = sum_L fire_L`` of one system, blocked order.
+
+    c, w (R, n), y (R,); cT, hT (n_pad, R) work arrays receive the centers and 2 / w transposed
+    (padded inputs: c = 0, h = 0, so mu = 1 exactly); num, den (nb * block,) are overwritten.
+    """
+    R, n = c.shape
+    n_pad = xb.shape[1]
+    for L in range(R):
+        for i in range(n):
+            cT[i, L] = c[L, i]
+            hT[i, L] = 2.0 / w[L, i]
+        for i in range(n, n_pad):
+            cT[i, L] = 0.0
+            hT[i, L] = 0.0
+    if n_pad == 4:
+        _blocks4(y, xb, lo, hi, num, den, cT, hT, g, active, f)
+    elif n_pad == 6:
+        _blocks6(y, xb, lo, hi, num, den, cT, hT, g, active, f)
+    else:
+        _blocks_chain(y, xb, lo, hi, num, den, cT, hT, g, active, f)
+
+
+@_njit(inline="always")
+def _nearest(cT, hT, x, s, dist):
+    """Rule with the smallest ``max_i |x_si - c_iL| * h_iL`` (first on ties); dist (R,) work."""
+    n = x.shape[1]
+    R = cT.shape[1]
+    xi = x[s, 0]
+    for L in range(R):
+        dist[L] = abs(xi - cT[0, L]) * hT[0, L]
+    for i in range(1, n):
+        xi = x[s, i]
+        for L in range(R):
+            dist[L] = max(dist[L], abs(xi - cT[i, L]) * hT[i, L])
+    # the minimum is exact in any order: four partial minima break the dependency chain
+    m0 = m1 = m2 = m3 = np.inf
+    L = 0
+    while L + 4 <= R:
+        m0 = min(m0, dist[L])
+        m1 = min(m1, dist[L + 1])
+        m2 = min(m2, dist[L + 2])
+        m3 = min(m3, dist[L + 3])
+        L += 4
+    best = min(min(m0, m1), min(m2, m3))
+    while L < R:
+        best = min(best, dist[L])
+        L += 1
+    for L in range(R):
+        if dist[L] == best:
+            return L
+    return 0
+
+
+@_njit
+def _work(R, n_pad, nb, block):
+    """Per-chromosome work arrays: num, den, cT, hT, g, active, f, dist."""
+    return (
+        np.empty(nb * block),
+        np.empty(nb * block),
+        np.empty((n_pad, R)),
+        np.empty((n_pad, R)),
+        np.empty(R),
+        np.empty(R, np.int64),
+        np.empty(block),
+        np.empty(R),
+    )
+
+
+@_njit
+def _cost_one(c, w, y, x, t, rank, xb, lo, hi, work):
+    num, den, cT, hT, g, active, f, dist = work
+    _fire_sums(c, w, y, xb, lo, hi, num, den, cT, hT, g, active, f)
+    N = x.shape[0]
+    acc = 0.0
+    unfired = 0
+    for s in range(N):
+        k = rank[s]
+        if den[k] > 0.0:
+            out = num[k] / den[k]
+        else:
+            out = y[_nearest(cT, hT, x, s, dist)]
+            unfired += 1
+        e = out - t[s]
+        acc += e * e
+    return acc / N, unfired
+
+
+@_njit
+def cost_jit(c, w, y, x, t):
+    """Mean squared error (P,) and unfired count (P,); c, w (P, R, n), y (P, R), x (N, n), t (N,)."""
+    P, R, n = c.shape
+    rank, xb, lo, hi = _block_layout(x, _block_size(x.shape[0]), _input_padding(n))
+    work = _work(R, xb.shape[1], xb.shape[0], xb.shape[2])
+    cost = np.empty(P)
+    unfired = np.empty(P, np.int64)
+    for p in range(P):
+        cost[p], unfired[p] = _cost_one(c[p], w[p], y[p], x, t, rank, xb, lo, hi, work)
+    return cost, unfired
+
+
+@_njit(parallel=True)
+def cost_jit_parallel(c, w, y, x, t):
+    """:func:`cost_jit` with the chromosomes spread over threads (same results, bit for bit)."""
+    P, R, n = c.shape
+    rank, xb, lo, hi = _block_layout(x, _block_size(x.shape[0]), _input_padding(n))
+    cost = np.empty(P)
+    unfired = np.empty(P, np.int64)
+    for p in _prange(P):
+        work = _work(R, xb.shape[1], xb.shape[0], xb.shape[2])
+        cost[p], unfired[p] = _cost_one(c[p], w[p], y[p], x, t, rank, xb, lo, hi, work)
+    return cost, unfired
+
+
+@_njit
+def evaluate_jit(c, w, y, x):
+    """Outputs (P, N) and unfired mask (P, N); c, w (P, R, n), y (P, R), x (N, n)."""
+    P, R, n = c.shape
+    N = x.shape[0]
+    rank, xb, lo, hi = _block_layout(x, _block_size(x.shape[0]), _input_padding(n))
+    num, den, cT, hT, g, active, f, dist = _work(R, xb.shape[1], xb.shape[0], xb.shape[2])
+    out = np.empty((P, N))
+    unfired = np.zeros((P, N), np.bool_)
+    for p in range(P):
+        _fire_sums(c[p], w[p], y[p], xb, lo, hi, num, den, cT, hT, g, active, f)
+        for s in range(N):
+            k = rank[s]
+            if den[k] > 0.0:
+                out[p, s] = num[k] / den[k]
+            else:
+                out[p, s] = y[p, _nearest(cT, hT, x, s, dist)]
+                unfired[p, s] = True
+    return out, unfired
