@@ -10,6 +10,7 @@ gym = pytest.importorskip("gymnasium")
 from gymnasium.utils.env_checker import check_env  # noqa: E402
 
 from genfuzzy.envs import ENV_ID, FuzzyInversePolicy, SingleLinkArmEnv  # noqa: E402
+from genfuzzy.identification import DEFAULT_REGRESSOR, PAPER_REGRESSOR, regressor_rows  # noqa: E402
 from genfuzzy.plant import ArmParams, SingleLinkArm  # noqa: E402
 from genfuzzy.reference import ReferenceConfig, reference_trajectory  # noqa: E402
 
@@ -182,16 +183,8 @@ class _LinearInverse:
         return rows @ self.weights
 
 
-def _identification():
-    # The policy builds its rows with genfuzzy.identification (which needs genfuzzy.fuzzy).
-    return pytest.importorskip("genfuzzy.identification", exc_type=ImportError)
-
-
 def test_policy_rows_match_regressor_rows_on_whole_histories():
-    identification = _identification()
-    regressor_rows = identification.regressor_rows
-
-    spec, dt, n = identification.PAPER_REGRESSOR, 0.05, 120
+    spec, dt, n = PAPER_REGRESSOR, 0.05, 120
     model = _LinearInverse([40.0, -30.0, 5.0, 2.0, 0.3, -0.2])
     env = SingleLinkArmEnv(dt=dt, max_voltage=15.0)
     policy = FuzzyInversePolicy(model, spec, dt, voltage_limit=15.0)
@@ -214,9 +207,49 @@ def test_policy_rows_match_regressor_rows_on_whole_histories():
     assert np.any(np.abs(expected) == 15.0) and np.any(np.abs(expected) < 15.0)
 
 
-def test_policy_validates():
-    DEFAULT_REGRESSOR = _identification().DEFAULT_REGRESSOR
+def test_policy_with_a_fuzzy_system_equals_the_sample_loop():
+    """The frozen-identifier controller of genfuzzy.loop.run_online, written out, is the oracle."""
+    from genfuzzy.fuzzy import FuzzySystem
+    from genfuzzy.identification import fit_scaling
 
+    spec, dt, n = DEFAULT_REGRESSOR, 0.05, 200
+    pad = spec.max_lag + 2
+    _, yr = reference_trajectory(ReferenceConfig(), dt, n)
+    yr_h = np.concatenate([np.zeros(pad), yr])
+    queries = pad + np.arange(n) + 1
+    scaling = fit_scaling(regressor_rows(yr_h, np.zeros_like(yr_h), queries, spec, dt))
+    rng = np.random.default_rng(5)
+    system = FuzzySystem(
+        centers=rng.uniform(0.0, 1.0, (12, spec.n_inputs)),
+        widths=np.full((12, spec.n_inputs), 0.8),
+        outputs=rng.normal(0.0, 15.0, 12),
+        input_offset=scaling.offset,
+        input_scale=scaling.scale,
+    )
+    arm = SingleLinkArm(ArmParams(), dt, voltage_limit=50.0)
+    u_h = np.zeros(pad + n + 1)
+    thetas = [arm.state[0]]
+    for k in range(n):
+        u_h[pad + k] = system.evaluate(regressor_rows(yr_h, u_h, pad + k + 1, spec, dt)[None, :])[0]
+        thetas.append(arm.step(u_h[pad + k]))
+        u_h[pad + k] = arm.last_voltage
+
+    env = SingleLinkArmEnv(dt=dt, max_voltage=50.0)
+    policy = FuzzyInversePolicy(system, spec, dt, voltage_limit=50.0)
+    observation, _ = env.reset(seed=0)
+    policy.reset()
+    voltages, env_thetas = [], [observation[0]]
+    for _ in range(n):
+        action = policy(observation)
+        observation, *_ = env.step(action)
+        voltages.append(action[0])
+        env_thetas.append(observation[0])
+    assert np.array_equal(voltages, u_h[pad : pad + n])
+    assert np.array_equal(env_thetas, thetas)
+    assert np.ptp(voltages) > 1.0
+
+
+def test_policy_validates():
     with pytest.raises(ValueError, match="regressor_spec must be a RegressorSpec"):
         FuzzyInversePolicy(np.sum, (0, 1), 0.05)
     policy = FuzzyInversePolicy(lambda rows: rows.sum(axis=1), DEFAULT_REGRESSOR, 0.05)

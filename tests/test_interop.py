@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from genfuzzy import plant
+from genfuzzy.fuzzy import FuzzySystem
 from genfuzzy.plant import ArmParams
 
 # --------------------------------------------------------------------------------------------------
@@ -165,8 +166,7 @@ def _fuzzylite_outputs(fl, text, X):
 
 
 def _genfuzzy_system(rules):
-    fuzzy = pytest.importorskip("genfuzzy.fuzzy", exc_type=ImportError)
-    return fuzzy.FuzzySystem(
+    return FuzzySystem(
         centers=rules.centers,
         widths=rules.widths,
         outputs=rules.outputs,

@@ -45,6 +45,7 @@ import re
 
 import numpy as np
 
+from .fuzzy import FuzzySystem
 from .plant import ArmParams, derivative, linearize
 
 __all__ = ["from_fll", "to_control_nlsys", "to_control_ss", "to_fll"]
@@ -146,7 +147,7 @@ def _number(value: float) -> str:
     return repr(float(value))
 
 
-def to_fll(system, name: str = "genfuzzy") -> str:
+def to_fll(system: FuzzySystem, name: str = "genfuzzy") -> str:
     """The fuzzy system in the FuzzyLite Language, as a Takagi-Sugeno engine (see the module notes).
 
     Parameters
@@ -268,7 +269,7 @@ def _float(value: str, where: str) -> float:
         raise ValueError(f"{where}: expected a number, got {value!r}") from None
 
 
-def from_fll(text: str):
+def from_fll(text: str) -> FuzzySystem:
     """Read a Takagi-Sugeno engine in the layout :func:`to_fll` writes back into a FuzzySystem.
 
     The reader accepts FLL with: input variables whose ``range`` gives the normalization
@@ -382,8 +383,6 @@ def from_fll(text: str):
             centers[rule, i] = (b - offset[i]) / scale[i]
             widths[rule, i] = (c - a) / scale[i]
         outputs[rule] = output["terms"][out_term][0]
-    from .fuzzy import FuzzySystem
-
     return FuzzySystem(
         centers=centers,
         widths=widths,

@@ -1,0 +1,112 @@
+"""One Gymnasium episode of the arm under the genetic-fuzzy inverse controller.
+
+Identifies an inverse model offline on open-loop excitation data (the warm start of
+:func:`genfuzzy.loop.run_online`, without the online learning), or loads a saved one, and runs
+``genfuzzy/SingleLinkArm-v0`` with it as the policy, printing the tracking RMSE::
+
+    python examples/gym_episode.py                     # ~60 generations, then a 100 s episode
+    python examples/gym_episode.py --generations 200 --save inverse.json
+    python examples/gym_episode.py --system inverse.json
+
+Needs the ``gym`` extra: ``pip install "genfuzzy[gym]"``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+import gymnasium as gym
+import numpy as np
+
+import genfuzzy.envs  # noqa: F401 (registers genfuzzy/SingleLinkArm-v0)
+from genfuzzy.envs import ENV_ID, FuzzyInversePolicy
+from genfuzzy.fuzzy import FuzzySystem
+from genfuzzy.identification import (
+    DEFAULT_REGRESSOR,
+    IdentifierConfig,
+    fit_scaling,
+    identify,
+    regressor_rows,
+    regressor_targets,
+    valid_indices,
+)
+from genfuzzy.loop import ExcitationConfig, excitation_data, excitation_voltage
+from genfuzzy.plant import ArmParams
+from genfuzzy.reference import ReferenceConfig, reference_trajectory
+
+DT = 0.05  # s, the environment's default
+MAX_VOLTAGE = 50.0  # V, the environment's default
+
+
+def train(generations: int, seed: int, episode_steps: int) -> FuzzySystem:
+    """Offline identification on 60 s of excitation, as genfuzzy.loop.warm_start does."""
+    config = IdentifierConfig()  # DEFAULT_REGRESSOR: angle and its differences, hybrid least squares
+    spec = config.regressor
+    excitation_rng, identifier_rng = np.random.default_rng(seed).spawn(2)
+    u = excitation_voltage(ExcitationConfig(), DT, excitation_rng)
+    y = excitation_data(ArmParams(), DT, u)
+    k = valid_indices(y.size, spec)
+    X = regressor_rows(y, u, k, spec, DT)
+    t = regressor_targets(u, k)
+    # The controller's queries are known ahead (the reference), so the input normalization covers
+    # them too (outputs-only regressor: no voltage columns to leave unknown).
+    pad = spec.max_lag + 2
+    _, yr = reference_trajectory(ReferenceConfig(), DT, episode_steps)
+    yr_h = np.concatenate([np.zeros(pad), yr])
+    queries = regressor_rows(yr_h, np.zeros_like(yr_h), pad + np.arange(episode_steps) + 1, spec, DT)
+    scaling = fit_scaling(np.concatenate([X, queries]))
+
+    def progress(generation, best_cost):
+        if generation % 20 == 0 or generation == generations:
+            print(f"  generation {generation:4d}: RMSE {math.sqrt(best_cost):.4f} V")
+
+    result = identify(
+        X, t, config, identifier_rng, generations, scaling=scaling, snapshot_at=(), callback=progress
+    )
+    return result.system
+
+
+def run_episode(system: FuzzySystem, steps: int, seed: int) -> tuple[float, int, str]:
+    """Tracking RMSE (rad) of one episode, the steps it lasted and how it ended."""
+    env = gym.make(ENV_ID, max_episode_steps=steps, max_voltage=MAX_VOLTAGE)
+    policy = FuzzyInversePolicy(system, DEFAULT_REGRESSOR, DT, voltage_limit=MAX_VOLTAGE)
+    observation, _ = env.reset(seed=seed)
+    policy.reset()
+    rewards = []
+    terminated = truncated = False
+    while not (terminated or truncated):
+        observation, reward, terminated, truncated, info = env.step(policy(observation))
+        rewards.append(reward)
+    env.close()
+    ending = f"diverged: {info['diverged']}" if terminated else "time limit"
+    return math.sqrt(-np.mean(rewards)), len(rewards), ending
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--system", help="load this FuzzySystem JSON instead of training")
+    parser.add_argument("--save", help="save the trained FuzzySystem to this JSON file")
+    parser.add_argument("--generations", type=int, default=60, help="GA generations offline")
+    parser.add_argument("--steps", type=int, default=2000, help="episode length in samples of 0.05 s")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+
+    started = time.perf_counter()
+    if args.system:
+        system = FuzzySystem.load(args.system)
+        print(f"loaded {args.system}")
+    else:
+        print(f"identifying the inverse offline ({args.generations} generations)")
+        system = train(args.generations, args.seed, args.steps)
+        if args.save:
+            system.save(args.save)
+            print(f"saved {args.save}")
+    rmse, steps, ending = run_episode(system, args.steps, args.seed)
+    print(f"episode: {steps} steps ({steps * DT:.0f} s), {ending}")
+    print(f"tracking RMSE {rmse:.4f} rad   ({time.perf_counter() - started:.1f} s in all)")
+
+
+if __name__ == "__main__":
+    main()
