@@ -1,0 +1,83 @@
+"""The benchmark script runs end to end in --quick mode and writes its JSON and figure.
+
+Never asserts on timings: only that every number is there and positive.
+"""
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+BENCH = ROOT / "benchmarks" / "bench.py"
+PEERS = ROOT.parent / "shared" / "peers" / "bench_peers.py"
+
+
+def _positive(value) -> bool:
+    return (
+        isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and value > 0
+    )
+
+
+@pytest.mark.slow
+def test_bench_quick(tmp_path):
+    pytest.importorskip("threadpoolctl")  # bench_peers.py imports it
+    peers = PEERS if PEERS.is_file() else Path("/work/shared/peers/bench_peers.py")
+    if not peers.is_file():
+        pytest.skip("bench_peers.py not found")
+    out = tmp_path / "bench"
+    proc = subprocess.run(
+        [
+            sys.executable,
+            str(BENCH),
+            "--quick",
+            "--out",
+            str(out),
+            "--skip-peers",
+            "--skip-paper",
+            "--peers",
+            str(peers),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=900,
+        cwd=tmp_path,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    res = json.loads((out / "bench.json").read_text())
+    assert (out / "scaling.png").stat().st_size > 0
+
+    gen = res["generation"]
+    assert gen["check_vs_peers_mse_population"]["pass"] is True
+    assert _positive(gen["ms_per_generation"]["genfuzzy"])
+    assert set(gen["skipped"]) == {"numpy", "deap", "pygad"}
+    assert _positive(gen["floor"]["floor_ms"])
+    assert _positive(gen["ratios"]["genfuzzy_over_floor"])
+    assert all(_positive(v) for v in gen["detail"]["genfuzzy"]["breakdown_median_ms"].values())
+
+    online = res["online"]
+    assert set(online["runs"]) == {"0", "1", "2", "4", "8"}
+    for run in online["runs"].values():
+        assert _positive(run["ms_per_sample"]) and _positive(run["real_time_ratio"])
+        assert run["status"] == "complete"
+    assert _positive(online["smallest_online_dt_s"])
+
+    assert res["paper"]["quick"] == {"skipped": "--skip-paper"}
+
+    jit = res["jit"]
+    for label in ("cold", "warm"):
+        assert _positive(jit[label]["first_call_s"]) and _positive(jit[label]["steady_ms"])
+    assert jit["cache_files_written"] > 0
+
+    series = res["scaling"]["series"]
+    assert set(series) == {"W", "R", "P", "generations_per_sample"}
+    for axis, s in series.items():
+        assert len(s["points"]) >= 4, axis
+        assert all(_positive(p["ms"]) for p in s["points"]), axis
+        assert math.isfinite(s["exponent"]), axis
+
+    assert res["machine"]["cpu"]
+    assert "1. one GA generation" in proc.stdout
