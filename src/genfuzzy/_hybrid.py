@@ -18,7 +18,7 @@ import os
 
 import numpy as np
 
-__all__ = ["normalized_firing", "fit_outputs_reference", "fit_outputs", "HAVE_NUMBA"]
+__all__ = ["normalized_firing", "fit_outputs_reference", "fit_outputs", "fit_linear_reference", "fit_linear", "HAVE_NUMBA"]
 
 try:  # pragma: no cover - exercised by the import itself
     if os.environ.get("GENFUZZY_DISABLE_JIT") == "1":
@@ -186,3 +186,118 @@ def fit_outputs(centers, widths, prior, X, t, ridge):
     if HAVE_NUMBA:
         return _fit_all(C, W, Y0, X, t, lam)
     return fit_outputs_reference(C, W, Y0, X, t, ridge)
+
+
+# ------------------------------------------------------------------------------------------------
+# First-order (linear) consequents: rule L outputs y_L + a_L . (x - c_L)
+# ------------------------------------------------------------------------------------------------
+
+
+def fit_linear_reference(centers, widths, prior_outputs, prior_slopes, X, t, ridge):
+    """Dense reference for first-order consequents.
+
+    Features of sample s: for every rule L, ``phi_L(s) * [1, x_s - c_L]`` (n + 1 of them), so the
+    model is ``sum_L phi_L (y_L + a_L . (x - c_L))``; ridge pulls (y, a) toward the priors.
+
+    Returns (outputs (P, R), slopes (P, R, n), cost (P,), unfired (P,) int).
+    """
+    phi, unfired = normalized_firing(centers, widths, X)  # (P, N, R)
+    P, N, R = phi.shape
+    n = X.shape[1]
+    dx = X[None, :, None, :] - centers[:, None, :, :]  # (P, N, R, n)
+    feats = np.concatenate([phi[..., None], phi[..., None] * dx], axis=-1).reshape(P, N, R * (n + 1))
+    prior = np.concatenate([prior_outputs[..., None], prior_slopes], axis=-1).reshape(P, R * (n + 1))
+    K = R * (n + 1)
+    lam = ridge * N / K + 1e-12
+    gram = np.einsum("pnk,pnj->pkj", feats, feats)
+    gram[:, np.arange(K), np.arange(K)] += lam
+    rhs = np.einsum("pnk,n->pk", feats, t) + lam * prior
+    theta = np.linalg.solve(gram, rhs[..., None])[..., 0]
+    pred = np.einsum("pnk,pk->pn", feats, theta)
+    cost = np.mean((pred - t[None, :]) ** 2, axis=1)
+    theta = theta.reshape(P, R, n + 1)
+    return theta[..., 0], theta[..., 1:], cost, unfired.sum(axis=1)
+
+
+if HAVE_NUMBA:
+
+    @numba.njit(cache=True)
+    def _linear_features(C, W, X):
+        """Dense first-order features (P, N, R (n + 1)) and unfired counts, firing with early exit."""
+        P, R, n = C.shape
+        N = X.shape[0]
+        m = n + 1
+        F = np.zeros((P, N, R * m))
+        unf = np.zeros(P, dtype=np.int64)
+        fire = np.empty(R)
+        for p in range(P):
+            inv = np.empty((R, n))
+            for r in range(R):
+                for i in range(n):
+                    inv[r, i] = 2.0 / W[p, r, i]
+            for s in range(N):
+                total = 0.0
+                for r in range(R):
+                    f = 1.0
+                    for i in range(n):
+                        mu = 1.0 - abs(X[s, i] - C[p, r, i]) * inv[r, i]
+                        if mu <= 0.0:
+                            f = 0.0
+                            break
+                        f *= mu
+                    fire[r] = f
+                    total += f
+                if total == 0.0:
+                    unf[p] += 1
+                    best = 0
+                    best_d = np.inf
+                    for r in range(R):
+                        dmax = 0.0
+                        for i in range(n):
+                            d = abs(X[s, i] - C[p, r, i]) * inv[r, i]
+                            if d > dmax:
+                                dmax = d
+                        if dmax < best_d:
+                            best_d = dmax
+                            best = r
+                        fire[r] = 0.0
+                    fire[best] = 1.0
+                    total = 1.0
+                for r in range(R):
+                    v = fire[r] / total
+                    if v > 0.0:
+                        F[p, s, r * m] = v
+                        for i in range(n):
+                            F[p, s, r * m + 1 + i] = v * (X[s, i] - C[p, r, i])
+        return F, unf
+
+
+def fit_linear(centers, widths, prior_outputs, prior_slopes, X, t, ridge):
+    """First-order consequents by ridge least squares for every chromosome (compiled if possible).
+
+    The sparse firing is turned into dense features by a compiled kernel; the Gram matrices and
+    solves go to BLAS/LAPACK through batched NumPy calls. Returns (outputs (P, R), slopes
+    (P, R, n), cost (P,), unfired (P,) int); see :func:`fit_linear_reference` for the model.
+    """
+    C = np.ascontiguousarray(centers, dtype=np.float64)
+    W = np.ascontiguousarray(widths, dtype=np.float64)
+    X = np.ascontiguousarray(X, dtype=np.float64)
+    t = np.ascontiguousarray(t, dtype=np.float64)
+    if not HAVE_NUMBA:
+        return fit_linear_reference(C, W, prior_outputs, prior_slopes, X, t, ridge)
+    P, R, n = C.shape
+    N = X.shape[0]
+    K = R * (n + 1)
+    F, unfired = _linear_features(C, W, X)
+    prior = np.concatenate([np.asarray(prior_outputs, dtype=np.float64)[..., None],
+                            np.asarray(prior_slopes, dtype=np.float64)], axis=-1).reshape(P, K)
+    lam = ridge * N / K + 1e-12
+    Ft = np.transpose(F, (0, 2, 1))
+    gram = Ft @ F
+    gram[:, np.arange(K), np.arange(K)] += lam
+    rhs = Ft @ t + lam * prior
+    theta = np.linalg.solve(gram, rhs[..., None])[..., 0]
+    resid = F @ theta[..., None]
+    cost = np.mean((resid[..., 0] - t[None, :]) ** 2, axis=1)
+    theta = theta.reshape(P, R, n + 1)
+    return theta[..., 0], theta[..., 1:], cost, unfired

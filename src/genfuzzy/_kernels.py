@@ -122,12 +122,42 @@ def cost_numpy(c, w, y, x, t):
 
 
 @_njit
+def _select(key, idx, kth):
+    """Quickselect: permute key and idx (m,) alike so that key[:kth] <= key[kth] <= key[kth + 1:]."""
+    lo = 0
+    hi = key.shape[0]
+    while hi - lo > 1:
+        a, b, c = key[lo], key[(lo + hi - 1) // 2], key[hi - 1]
+        pivot = max(min(a, b), min(max(a, b), c))  # median of three
+        i = lo
+        j = hi - 1
+        while i <= j:
+            while key[i] < pivot:
+                i += 1
+            while key[j] > pivot:
+                j -= 1
+            if i <= j:
+                key[i], key[j] = key[j], key[i]
+                idx[i], idx[j] = idx[j], idx[i]
+                i += 1
+                j -= 1
+        if kth <= j:
+            hi = j + 1
+        elif kth >= i:
+            lo = i
+        else:
+            return
+
+
+@_njit
 def _block_layout(x, block, n_pad):
     """Order the samples into k-d leaves of exactly ``block`` samples.
 
+    Each node is split at a block boundary near its median along the input of largest spread.
     Returns ``rank`` (N,): position of each sample in the blocked order; ``xb`` (nb, n_pad, block):
-    the inputs per block, input-major, rows ``n..n_pad-1`` zero; ``lo``, ``hi`` (n, nb): the boxes.
-    N is padded to a whole number of blocks with copies of the last sample (results discarded).
+    the inputs per block, input-major, inputs n..n_pad-1 zero; ``lo``, ``hi`` (n, nb): the blocks'
+    boxes. N is padded to whole blocks with copies of the last sample (whose results
+    are discarded).
     """
     N, n = x.shape
     nb = (N + block - 1) // block
@@ -136,8 +166,7 @@ def _block_layout(x, block, n_pad):
     for k in range(npad):
         order[k] = min(k, N - 1)
     key = np.empty(npad)
-    tmp = np.empty(npad, np.int64)
-    stack = np.empty((nb + 1, 2), np.int64)  # depth-first: at most nb pending ranges
+    stack = np.empty((nb + 1, 2), np.int64)  # depth-first: fewer pending ranges than blocks
     stack[0, 0] = 0
     stack[0, 1] = nb
     sp = 1
@@ -149,7 +178,6 @@ def _block_layout(x, block, n_pad):
             continue
         s0 = b0 * block
         m = (b1 - b0) * block
-        # split along the input of largest spread, at a block boundary near the median
         best = -1.0
         d = 0
         for i in range(n):
@@ -164,12 +192,8 @@ def _block_layout(x, block, n_pad):
                 d = i
         for k in range(m):
             key[k] = x[order[s0 + k], d]
-        o = np.argsort(key[:m], kind="mergesort")
-        for k in range(m):
-            tmp[k] = order[s0 + o[k]]
-        for k in range(m):
-            order[s0 + k] = tmp[k]
         bm = b0 + (b1 - b0) // 2
+        _select(key[:m], order[s0 : s0 + m], (bm - b0) * block)
         stack[sp, 0] = b0
         stack[sp, 1] = bm
         stack[sp + 1, 0] = bm
@@ -217,11 +241,22 @@ def _input_padding(n):
 
 
 @_njit
+def _compact(g, active):
+    """Indices L with g_L < 1 into ``active``, ascending; returns their number."""
+    n_active = 0
+    for L in range(g.shape[0]):
+        active[n_active] = L
+        n_active += g[L] < 1.0
+    return n_active
+
+
+@_njit
 def _active_rules(b, lo, hi, cT, hT, g, active):
     """Rules that may fire in block b, ascending; the others fire exactly 0 on the whole block.
 
     g_L = max_i h_iL * (distance from c_iL to the box [lo_ib, hi_ib]); g_L >= 1 means that the
-    computed membership of input i is 0 at the box corner nearest c_iL, hence on the whole box.
+    computed membership of input i is 0 at the box corner nearest c_iL, hence on the whole box
+    (the computed membership is monotone in x).
     """
     n = lo.shape[0]
     R = cT.shape[1]
@@ -234,11 +269,7 @@ def _active_rules(b, lo, hi, cT, hT, g, active):
         hi_i = hi[i, b]
         for L in range(R):
             g[L] = max(g[L], max(lo_i - cT[i, L], cT[i, L] - hi_i) * hT[i, L])
-    n_active = 0
-    for L in range(R):
-        active[n_active] = L
-        n_active += g[L] < 1.0
-    return n_active
+    return _compact(g, active)
 
 
 # The block kernels: for each block, the active rules in ascending order, and for each of them
@@ -361,18 +392,10 @@ def _fire_sums(c, w, y, xb, lo, hi, num, den, cT, hT, g, active, f):
 
 
 @_njit(inline="always")
-def _nearest(cT, hT, x, s, dist):
-    """Rule with the smallest ``max_i |x_si - c_iL| * h_iL`` (first on ties); dist (R,) work."""
-    n = x.shape[1]
-    R = cT.shape[1]
-    xi = x[s, 0]
-    for L in range(R):
-        dist[L] = abs(xi - cT[0, L]) * hT[0, L]
-    for i in range(1, n):
-        xi = x[s, i]
-        for L in range(R):
-            dist[L] = max(dist[L], abs(xi - cT[i, L]) * hT[i, L])
+def _argmin_first(dist):
+    """Index of the smallest entry, the first one on ties."""
     # the minimum is exact in any order: four partial minima break the dependency chain
+    R = dist.shape[0]
     m0 = m1 = m2 = m3 = np.inf
     L = 0
     while L + 4 <= R:
@@ -389,6 +412,21 @@ def _nearest(cT, hT, x, s, dist):
         if dist[L] == best:
             return L
     return 0
+
+
+@_njit(inline="always")
+def _nearest(cT, hT, x, s, dist):
+    """Rule with the smallest ``max_i |x_si - c_iL| * h_iL`` (first on ties); dist (R,) is work."""
+    n = x.shape[1]
+    R = cT.shape[1]
+    xi = x[s, 0]
+    for L in range(R):
+        dist[L] = abs(xi - cT[0, L]) * hT[0, L]
+    for i in range(1, n):
+        xi = x[s, i]
+        for L in range(R):
+            dist[L] = max(dist[L], abs(xi - cT[i, L]) * hT[i, L])
+    return _argmin_first(dist)
 
 
 @_njit

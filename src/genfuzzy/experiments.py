@@ -26,7 +26,7 @@ from .identification import (
     valid_indices,
     wrap_angle,
 )
-from .loop import ExcitationConfig, LoopConfig, RunResult, excitation_data, excitation_voltage, run_online
+from .loop import ExcitationConfig, RunResult, excitation_data, excitation_voltage, run_online
 from .plant import ArmParams
 from .scenarios import Scenario
 
@@ -263,17 +263,13 @@ def identification_experiment(
 
 def write_identification(exp: dict, config: IdentifierConfig, out_dir, *, prefix: str = "identification"):
     """Figures 6-9, the saved best model and the summary of an identification experiment."""
-    from . import fuzzy
-
     out_dir = Path(out_dir)
     result = exp["result"]
     X, t, tt = exp["X"], exp["t"], exp["time"]
     files = []
     gens = sorted(g for g in result.snapshots if g > 0)
     for g in gens:
-        c, w, y = fuzzy.decode(result.snapshots[g], config.n_rules, config.n_inputs)
-        sys_g = fuzzy.FuzzySystem(centers=c, widths=w, outputs=y, input_offset=result.scaling.offset,
-                                  input_scale=result.scaling.scale)
+        sys_g = config.system(result.snapshots[g], result.scaling)
         files.append(plots.plot_identification_snapshot(
             tt, t, sys_g(X), g, out_dir / f"{prefix}-gen{g}.png",
             title_extra=f" (training data, MSE {np.mean((sys_g(X) - t) ** 2):.3g} V$^2$)"))

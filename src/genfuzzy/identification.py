@@ -28,8 +28,9 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from . import fuzzy
-from ._hybrid import fit_outputs
+from ._hybrid import fit_linear, fit_outputs
 from .genetic import GAConfig, GAState, ask, init_state, reevaluate, tell
+from .tsk import LinearFuzzySystem, decode_linear, encode_linear, n_genes_linear
 
 __all__ = [
     "RegressorSpec",
@@ -206,6 +207,9 @@ class IdentifierConfig:
     mode : {"ga", "hybrid"}
         ``ga``: the GA searches every gene (paper). ``hybrid``: output centers by ridge least
         squares for every chromosome, the GA searches centers and widths.
+    consequent : {"constant", "linear"}
+        ``constant``: the paper's rule outputs y_L. ``linear``: first-order rules
+        y_L + a_L . (x - c_L) (:mod:`genfuzzy.tsk`), solved by least squares (hybrid mode only).
     ridge : float
         Hybrid only: weight of the pull of each output center toward its current value, relative
         to the mean firing mass; keeps rules the data does not reach where they were.
@@ -224,13 +228,14 @@ class IdentifierConfig:
         Bounds that keep widths positive after crossover and mutation.
     """
 
-    n_rules: int = 60
+    n_rules: int = 10
     regressor: RegressorSpec = field(default_factory=lambda: DEFAULT_REGRESSOR)
     ga: GAConfig = field(default_factory=GAConfig.default)
     mode: str = "hybrid"
-    ridge: float = 1e-3
+    consequent: str = "linear"
+    ridge: float = 0.1
     init: str = "data"
-    init_width: float = 0.5
+    init_width: float = 1.5
     center_sigma: float = 0.02
     width_sigma: float = 0.02
     output_sigma: float = 0.05
@@ -242,6 +247,11 @@ class IdentifierConfig:
             raise ValueError(f"identifier.rules must be an integer in [1, 2000], got {self.n_rules!r}")
         if self.mode not in ("ga", "hybrid"):
             raise ValueError(f"identifier.mode must be 'ga' or 'hybrid', got {self.mode!r}")
+        if self.consequent not in ("constant", "linear"):
+            raise ValueError(f"identifier.consequent must be 'constant' or 'linear', got {self.consequent!r}")
+        if self.consequent == "linear" and self.mode != "hybrid":
+            raise ValueError("identifier.consequent = 'linear' needs identifier.mode = 'hybrid' (the slopes "
+                             "are solved by least squares)")
         if self.init not in ("diagonal", "data", "grid"):
             raise ValueError(f"identifier.init must be 'diagonal', 'data' or 'grid', got {self.init!r}")
         for name in ("ridge", "init_width", "center_sigma", "width_sigma", "output_sigma", "min_width",
@@ -260,15 +270,42 @@ class IdentifierConfig:
     @classmethod
     def paper(cls) -> IdentifierConfig:
         """The paper's configuration: its regressor, pure GA, its GA preset, diagonal initial rules."""
-        return cls(regressor=PAPER_REGRESSOR, ga=GAConfig.paper(), mode="ga", init="diagonal")
+        return cls(n_rules=60, regressor=PAPER_REGRESSOR, ga=GAConfig.paper(), mode="ga", consequent="constant",
+                   init="diagonal", init_width=0.5, ridge=1e-3)
 
     @property
     def n_inputs(self) -> int:
         return self.regressor.n_inputs
 
     @property
+    def linear(self) -> bool:
+        return self.consequent == "linear"
+
+    @property
     def n_genes(self) -> int:
+        if self.linear:
+            return n_genes_linear(self.n_rules, self.n_inputs)
         return fuzzy.n_genes(self.n_rules, self.n_inputs)
+
+    def decode(self, genes):
+        """(centers, widths, outputs, slopes or None) of genes (..., G)."""
+        if self.linear:
+            return decode_linear(genes, self.n_rules, self.n_inputs)
+        return (*fuzzy.decode(genes, self.n_rules, self.n_inputs), None)
+
+    def encode(self, centers, widths, outputs, slopes=None):
+        if self.linear:
+            return encode_linear(centers, widths, outputs, slopes)
+        return fuzzy.encode(centers, widths, outputs)
+
+    def system(self, genes, scaling: InputScaling, **kwargs) -> fuzzy.FuzzySystem:
+        """The fuzzy system of one chromosome, with its input scaling."""
+        c, w, y, a = self.decode(genes)
+        common = dict(input_offset=scaling.offset, input_scale=scaling.scale,
+                      input_names=self.regressor.input_names(), **kwargs)
+        if self.linear:
+            return LinearFuzzySystem(c, w, y, slopes=a, **common)
+        return fuzzy.FuzzySystem(c, w, y, **common)
 
 
 def gene_bounds(config: IdentifierConfig, target_scale: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -288,6 +325,10 @@ def gene_bounds(config: IdentifierConfig, target_scale: float) -> tuple[np.ndarr
     )
     lower = np.concatenate([np.full(rn, -0.5), np.full(rn, config.min_width), np.full(R, -np.inf)])
     upper = np.concatenate([np.full(rn, 1.5), np.full(rn, config.max_width), np.full(R, np.inf)])
+    if config.linear:  # slopes: set by least squares, never mutated
+        sigma = np.concatenate([sigma, np.zeros(rn)])
+        lower = np.concatenate([lower, np.full(rn, -np.inf)])
+        upper = np.concatenate([upper, np.full(rn, np.inf)])
     return sigma, lower, upper
 
 
@@ -322,8 +363,7 @@ def initial_population(
     w = widths[None] * (1.0 + rng.normal(0.0, 0.05, (P, R, n)))
     y = outputs[None] + rng.normal(0.0, 0.05 * spread, (P, R))
     c[0], w[0], y[0] = centers, widths, outputs
-    genes = fuzzy.encode(c, np.clip(w, config.min_width, config.max_width), y)
-    return genes
+    return config.encode(c, np.clip(w, config.min_width, config.max_width), y, np.zeros((P, R, n)))
 
 
 def evaluate_genes(
@@ -339,9 +379,11 @@ def evaluate_genes(
     unfired : (P,) int ndarray
         Samples where no rule of the chromosome fired (the fuzzy fallback was used).
     """
-    R, n = config.n_rules, config.n_inputs
-    c, w, y = fuzzy.decode(genes, R, n)
-    if config.mode == "hybrid":
+    c, w, y, a = config.decode(genes)
+    if config.linear:
+        y, a, cost, unfired = fit_linear(c, w, y, a, Xn, t, config.ridge)
+        genes = config.encode(c, w, y, a)
+    elif config.mode == "hybrid":
         y, cost, unfired = fit_outputs(c, w, y, Xn, t, config.ridge)
         genes = fuzzy.encode(c, w, y)
     else:
@@ -427,16 +469,7 @@ class Identifier:
         return 0
 
     def best_system(self) -> fuzzy.FuzzySystem:
-        c, w, y = fuzzy.decode(self.state.best_genes, self.config.n_rules, self.config.n_inputs)
-        return fuzzy.FuzzySystem(
-            centers=c,
-            widths=w,
-            outputs=y,
-            input_offset=self.scaling.offset,
-            input_scale=self.scaling.scale,
-            input_names=self.config.regressor.input_names(),
-            output_name="u(k-1)",
-        )
+        return self.config.system(self.state.best_genes, self.scaling, output_name="u(k-1)")
 
 
 def identify(

@@ -123,6 +123,10 @@ class LoopConfig:
     warm_generations : int
         Offline generations on excitation data before the loop starts (0: no warm start; the
         controller then starts from the untrained initial population).
+    online_mutation_scale : float
+        Online, the GA's mutation steps are multiplied by this factor: the antecedents (centers,
+        widths) then drift slowly while the consequents follow the data by least squares. Measured:
+        full-size steps online let the selection overfit the closed-loop window (see README).
     excitation : ExcitationConfig
     noise_std : float
         Measurement noise (rad, standard deviation of Gaussian noise on the measured angle).
@@ -146,7 +150,8 @@ class LoopConfig:
     identifier: IdentifierConfig = field(default_factory=IdentifierConfig)
     window: int = 400
     generations_per_sample: int = 1
-    warm_generations: int = 300
+    warm_generations: int = 50
+    online_mutation_scale: float = 0.05
     excitation: ExcitationConfig = field(default_factory=ExcitationConfig)
     noise_std: float = 0.0
     voltage_limit: float | None = None
@@ -199,7 +204,8 @@ class RunResult:
 def warm_start(config: LoopConfig, rng: np.random.Generator, scaling_rows: np.ndarray | None = None):
     """Offline identification on excitation data: the identifier the online loop starts from.
 
-    Returns the :class:`Identifier` (whole population) and a dict describing the warm start.
+    Returns the :class:`Identifier` (whole population), a dict describing the warm start, and
+    the normalized excitation rows and targets (the online window starts from their tail).
     """
     ident_cfg = config.identifier
     spec = ident_cfg.regressor
@@ -224,7 +230,7 @@ def warm_start(config: LoopConfig, rng: np.random.Generator, scaling_rows: np.nd
         ident = Identifier.create(ident_cfg, X, t, id_rng, scaling)
         info = {"generations": 0, "best_cost": float(ident.state.best_cost), "target_std": float(np.std(t))}
     info["nrmse"] = float(math.sqrt(info["best_cost"]) / (np.std(t) or 1.0))
-    return ident, info
+    return ident, info, (scaling.apply(X), t)
 
 
 class _Window:
@@ -299,9 +305,17 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None) -> RunResul
         ref_rows = regressor_rows(yr_h, u_h, kq, spec, dt)
         if spec.u_lags:  # the u columns of these rows are not known ahead: scale them from data
             ref_rows = None
-        ident, warm_info = warm_start(config, warm_rng, scaling_rows=ref_rows)
+        ident, warm_info, (Xe, te) = warm_start(config, warm_rng, scaling_rows=ref_rows)
         window = _Window(config.window, spec.n_inputs)
+        # The window starts full of the warm-start data and slides into closed-loop data, so the
+        # online GA never fits a handful of rows.
+        for x_row, target in zip(Xe[-config.window :], te[-config.window :], strict=True):
+            window.push(x_row, target)
         system = ident.best_system()
+        if config.online_mutation_scale != 1.0:
+            ga = ident.config.ga
+            ident.config = replace(ident.config, ga=replace(
+                ga, mutation_scale=ga.mutation_scale * config.online_mutation_scale))
     elif config.controller == "exact":
         derivs = reference_derivatives(config.reference, dt, n)
 

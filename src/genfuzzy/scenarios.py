@@ -42,15 +42,16 @@ TOP_LEVEL_KEYS = {
 TABLES = ("plant", "reference", "disturbance", "identifier", "ga", "excitation", "pid")
 IDENTIFIER_KEYS = {
     "preset": "default",
-    "rules": 60,
+    "rules": 10,
     "y_lags": [0, 1, 2, 3],
     "u_lags": [],
     "coordinates": "differences",
     "wrap": True,
     "mode": "hybrid",
-    "ridge": 1e-3,
+    "consequent": "linear",
+    "ridge": 0.1,
     "init": "data",
-    "init_width": 0.5,
+    "init_width": 1.5,
     "center_sigma": 0.02,
     "width_sigma": 0.02,
     "output_sigma": 0.05,
@@ -58,7 +59,8 @@ IDENTIFIER_KEYS = {
     "max_width": 4.0,
     "window": 400,
     "generations_per_sample": 1,
-    "warm_generations": 300,
+    "warm_generations": 50,
+    "online_mutation_scale": 0.05,
 }
 PID_KEYS = {"kp": 60.0, "ki": 30.0, "kd": 12.0}
 CONTROLLERS = ("fuzzy", "pid", "exact")
@@ -157,17 +159,11 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
     ga_data = data.get("ga", {})
     if not isinstance(ga_data, dict):
         raise ValueError("ga must be a table of settings")
-    ga_preset = ga_data.get("preset", preset)
     try:
-        ga = GAConfig.preset(ga_preset)
-    except ValueError as exc:
-        raise ValueError(f"ga.preset: {exc}") from None
-    ga_rest = {k: v for k, v in ga_data.items() if k != "preset"}
-    if ga_rest:
-        try:
-            ga = replace(ga, **GAConfig.from_mapping(ga_rest, base=ga))
-        except TypeError as exc:
-            raise ValueError(f"ga: {exc}") from None
+        ga = GAConfig.from_mapping({"preset": ga_data.get("preset", preset), **{
+            k: v for k, v in ga_data.items() if k != "preset"}})
+    except (ValueError, TypeError) as exc:
+        raise ValueError(f"ga: {exc}") from None
     reg = base_ident.regressor
     reg_kwargs = {}
     for key in ("y_lags", "u_lags"):
@@ -183,8 +179,8 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
         raise ValueError(f"identifier.wrap must be true or false, got {reg_kwargs['wrap']!r}")
     regressor = RegressorSpec(**{**reg.__dict__, **reg_kwargs}) if reg_kwargs else reg
     ident_kwargs = {}
-    for key in ("mode", "ridge", "init", "init_width", "center_sigma", "width_sigma", "output_sigma",
-                "min_width", "max_width"):
+    for key in ("mode", "consequent", "ridge", "init", "init_width", "center_sigma", "width_sigma",
+                "output_sigma", "min_width", "max_width"):
         if key in ident_data:
             ident_kwargs[key] = ident_data[key]
     if "rules" in ident_data:
@@ -204,6 +200,10 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
     warm = _number("identifier.warm_generations",
                    ident_data.get("warm_generations", defaults["warm_generations"]),
                    low=0, high=10**6, integer=True)
+    online_scale = _number("identifier.online_mutation_scale",
+                           ident_data.get("online_mutation_scale",
+                                          1.0 if preset == "paper" else defaults["online_mutation_scale"]),
+                           low=0, high=100)
 
     ex_data = data.get("excitation", {})
     ex_names = [f.name for f in fields(ExcitationConfig)]
@@ -260,6 +260,7 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
         window=window,
         generations_per_sample=gps,
         warm_generations=warm,
+        online_mutation_scale=float(online_scale),
         excitation=excitation,
         noise_std=float(noise),
         voltage_limit=None if vlim is None else float(vlim),
