@@ -319,9 +319,12 @@ def online_mapping(gens: int, quick: bool, identifier: dict | None = None) -> di
     return {"duration": 40.0, "identifier": ident}
 
 
-# Pure GA identifier (no least squares), the search item 1 times; a later key set wins if the
-# first does not validate (the identifier's options are still moving).
-GA_ONLY = ({"mode": "ga"}, {"mode": "ga", "consequent": "constant"})
+# Identifier variants timed at 1 generation per sample beside the default. Each is a list of key
+# sets tried in order (the identifier's options are still moving); the first that validates is run.
+VARIANTS = {
+    "paper_identifier": ({"preset": "paper"},),  # pure GA, the paper's regressor and GA preset
+    "default_pure_ga": ({"mode": "ga"}, {"mode": "ga", "consequent": "constant"}),  # no least squares
+}
 
 
 def identifier_summary(loop) -> dict:
@@ -331,11 +334,28 @@ def identifier_summary(loop) -> dict:
     }
 
 
-def online_run(mapping: dict, name: str) -> tuple[dict, float]:
+def budget_stop(budget_s: float | None):
+    """A ``run_online`` stop poll that ends the run ``budget_s`` after its first sample (None: never)."""
+    first = []
+
+    def stop() -> str:
+        now = time.perf_counter()
+        if not first:
+            first.append(now)
+        if budget_s is not None and now - first[0] > budget_s:
+            return f"bench time budget of {budget_s:g} s"
+        return ""
+
+    return stop
+
+
+def online_run(mapping: dict, name: str, budget_s: float | None = None) -> tuple[dict, float]:
     scenario = scenario_from_mapping(mapping, name=name)
-    result = run_online(scenario.loop, scenario.seed)
+    result = run_online(scenario.loop, scenario.seed, stop=budget_stop(budget_s))
     dt = scenario.loop.dt
     return {
+        "samples_planned": scenario.loop.n_samples,
+        "reason": result.reason,
         "generations_per_sample": scenario.loop.generations_per_sample,
         "ms_per_sample": result.ms_per_sample,
         "real_time_ratio": dt * 1e3 / result.ms_per_sample,
@@ -350,7 +370,7 @@ def online_run(mapping: dict, name: str) -> tuple[dict, float]:
 def bench_online(args) -> dict:
     runs = {}
     for g in ONLINE_GENERATIONS:
-        runs[str(g)], dt = online_run(online_mapping(g, args.quick), f"bench-gps{g}")
+        runs[str(g)], dt = online_run(online_mapping(g, args.quick), f"bench-gps{g}", args.online_budget)
         log(
             f"[2] {g} generation(s)/sample: {runs[str(g)]['ms_per_sample']:.3f} ms/sample "
             f"({runs[str(g)]['status']})"
@@ -360,17 +380,24 @@ def bench_online(args) -> dict:
     ms = [runs[str(g)]["ms_per_sample"] for g in gs]
     per_gen, intercept = (float(v) for v in np.polyfit(gs, ms, 1))
     fit = math.floor((dt_ms - intercept) / per_gen) if per_gen > 0 else None
-    ga_only = {"errors": []}
-    for keys in GA_ONLY:
-        try:
-            ga_only |= online_run(online_mapping(1, args.quick, keys), "bench-ga-only")[0] | {"keys": keys}
-        except ValueError as exc:
-            ga_only["errors"].append(f"{keys}: {exc}")
-            continue
-        log(f"[2] pure GA identifier, 1 generation/sample: {ga_only['ms_per_sample']:.3f} ms/sample")
-        break
+    variants = {}
+    for name, candidates in VARIANTS.items():
+        variant = {"errors": []}
+        for keys in candidates:
+            try:
+                run = online_run(online_mapping(1, args.quick, keys), f"bench-{name}", args.online_budget)
+                variant |= run[0]
+            except ValueError as exc:
+                variant["errors"].append(f"{keys}: {exc}")
+                continue
+            variant["keys"] = keys
+            log(f"[2] {name} {keys}, 1 generation/sample: {variant['ms_per_sample']:.3f} ms/sample")
+            break
+        variants[name] = variant
     return {
-        "scenario": online_mapping(1, args.quick) | {"generations_per_sample": gs},
+        "scenario": online_mapping(1, args.quick),
+        "generations_per_sample_series": list(ONLINE_GENERATIONS),
+        "budget_s": args.online_budget,
         "dt_s": dt,
         "runs": runs,
         "linear_fit_ms": {"per_generation": per_gen, "intercept": intercept, "over": gs},
@@ -379,7 +406,7 @@ def bench_online(args) -> dict:
         "generations_per_sample_fitting_dt_note": "floor((dt - intercept) / per_generation) of the linear "
         "fit ms_per_sample = intercept + per_generation * g; "
         "negative: not even one fits",
-        "ga_only_identifier_1_generation": ga_only,
+        "variants_1_generation": variants,
     }
 
 
@@ -617,7 +644,8 @@ def table(res: dict) -> str:
     for g, run in on["runs"].items():
         lines.append(
             f"   {g} gen/sample {run['ms_per_sample']:10.3f}   real-time ratio dt/ms "
-            f"{run['real_time_ratio']:7.1f}   ({run['samples']} samples, {run['status']})"
+            f"{run['real_time_ratio']:7.1f}   ({run['samples']} of {run['samples_planned']} samples, "
+            f"{run['status']})"
         )
     fit = on["linear_fit_ms"]
     ident = on["runs"]["1"]["identifier"]
@@ -625,12 +653,14 @@ def table(res: dict) -> str:
         f"   identifier: mode {ident['mode']}, consequent {ident['consequent']}, "
         f"R {ident['n_rules']}, n {ident['n_inputs']}"
     )
-    ga = on["ga_only_identifier_1_generation"]
-    if "ms_per_sample" in ga:
-        lines.append(
-            f"   pure GA identifier {ga['keys']}, 1 gen/sample: {ga['ms_per_sample']:.3f} ms/sample, "
-            f"real-time ratio {ga['real_time_ratio']:.1f}"
-        )
+    for name, v in on["variants_1_generation"].items():
+        if "ms_per_sample" in v:
+            lines.append(
+                f"   {name} {v['keys']} (mode {v['identifier']['mode']}, n {v['identifier']['n_inputs']}), "
+                f"1 gen/sample: {v['ms_per_sample']:.3f} ms/sample, ratio {v['real_time_ratio']:.1f}"
+            )
+        else:
+            lines.append(f"   {name}: not run ({'; '.join(v['errors'])[:200]})")
     lines.append(
         f"   fit: {fit['intercept']:.3f} ms + {fit['per_generation']:.3f} ms per generation; "
         f"smallest online dt {on['smallest_online_dt_s'] * 1e3:.2f} ms; "
@@ -678,6 +708,13 @@ def main(argv=None) -> int:
         default=1,
         help="--workers of genfuzzy paper (default 1: one core like the rest)",
     )
+    ap.add_argument(
+        "--online-budget",
+        type=float,
+        default=None,
+        help="s of loop per online run before it is stopped (default 60, quick: none); ms per sample "
+        "is then over the samples done",
+    )
     ap.add_argument("--gens", type=int, default=None, help="timed genfuzzy generations per repeat (30)")
     ap.add_argument("--warmup", type=int, default=None, help="warm-up generations per repeat (3)")
     ap.add_argument("--repeats", type=int, default=None, help="genfuzzy runs from the same start (20)")
@@ -697,6 +734,8 @@ def main(argv=None) -> int:
         if getattr(args, key) < (0 if "warmup" in key else 1):
             ap.error(f"--{key.replace('_', '-')} must be >= {0 if 'warmup' in key else 1}")
 
+    if args.online_budget is None and not args.quick:
+        args.online_budget = 60.0
     out_dir = Path(args.out)
     out_dir.mkdir(parents=True, exist_ok=True)
     bp = load_peers(args.peers)

@@ -24,6 +24,7 @@ def plot_scaling(scaling: dict, path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import NullFormatter, ScalarFormatter
 
     fig, axes = plt.subplots(2, 2, figsize=(10, 8), constrained_layout=True)
     for ax, (axis, xlabel, ylabel) in zip(axes.flat, PANELS, strict=True):
@@ -35,6 +36,10 @@ def plot_scaling(scaling: dict, path) -> None:
         ax.loglog(x, np.exp(b) * x**k, "--", color="0.5", label=f"fit: ms ~ {axis} ^ {k:.2f}")
         fixed = ", ".join(f"{name} = {v}" for name, v in series["fixed"].items() if name != "what")
         ax.set_title(f"{axis} ({fixed})" if fixed else axis, fontsize=10)
+        ax.set_xticks(x)
+        ax.xaxis.set_major_formatter(ScalarFormatter())
+        for axis_obj in (ax.xaxis, ax.yaxis):
+            axis_obj.set_minor_formatter(NullFormatter())
         ax.set_xlabel(xlabel)
         ax.set_ylabel(f"{ylabel} (ms)")
         ax.grid(True, which="both", alpha=0.3)
