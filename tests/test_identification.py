@@ -1,0 +1,140 @@
+import numpy as np
+import pytest
+
+from genfuzzy.identification import (
+    DEFAULT_REGRESSOR,
+    PAPER_REGRESSOR,
+    IdentifierConfig,
+    RegressorSpec,
+    fit_scaling,
+    identify,
+    initial_population,
+    regressor_rows,
+    regressor_targets,
+    valid_indices,
+    wrap_angle,
+)
+from genfuzzy.loop import ExcitationConfig, excitation_data, excitation_voltage
+from genfuzzy.plant import ArmParams
+
+
+def test_paper_regressor_columns_are_equation_10():
+    y = np.arange(100.0) * 10  # y(i) = 10 i
+    u = np.arange(100.0) + 0.5  # u(i) = i + 0.5
+    k = np.array([5, 17, 99])
+    X = regressor_rows(y, u, k, PAPER_REGRESSOR, dt=0.05)
+    # y(k), y(k-1), y(k-2), y(k-3), u(k-2), u(k-3)
+    expected = np.stack([10 * k, 10 * (k - 1), 10 * (k - 2), 10 * (k - 3), k - 2 + 0.5, k - 3 + 0.5], axis=1)
+    assert np.array_equal(X, expected)
+    assert np.array_equal(regressor_targets(u, k), k - 1 + 0.5)
+
+
+def test_controller_and_identifier_share_time_indices():
+    """Equation (12) is equation (10) with yr for y and k + 1 for k: one function serves both."""
+    rng = np.random.default_rng(0)
+    yr = rng.normal(size=50)
+    u = rng.normal(size=50)
+    k = 20
+    row = regressor_rows(yr, u, k + 1, PAPER_REGRESSOR, dt=0.05)
+    assert np.array_equal(row, [yr[k + 1], yr[k], yr[k - 1], yr[k - 2], u[k - 1], u[k - 2]])
+
+
+def test_difference_coordinates_match_numpy_diff():
+    rng = np.random.default_rng(1)
+    y = np.cumsum(rng.normal(size=60)) * 0.01
+    u = np.zeros(60)
+    dt = 0.05
+    k = np.arange(3, 60)
+    X = regressor_rows(y, u, k, RegressorSpec((0, 1, 2, 3), (), "differences", wrap=False), dt)
+    d1 = np.diff(y) / dt
+    d2 = np.diff(y, 2) / dt**2
+    d3 = np.diff(y, 3) / dt**3
+    np.testing.assert_allclose(X[:, 0], y[k])
+    np.testing.assert_allclose(X[:, 1], d1[k - 1], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(X[:, 2], d2[k - 2], rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(X[:, 3], d3[k - 3], rtol=1e-10, atol=1e-7)
+
+
+def test_wrap_keeps_differences_across_a_full_turn():
+    y = np.linspace(3.0, 3.4, 10)  # crosses pi
+    X = regressor_rows(y, np.zeros(10), np.arange(3, 10), DEFAULT_REGRESSOR, 0.05)
+    assert np.all(X[:, 0] < np.pi) and np.all(X[:, 0] >= -np.pi)
+    np.testing.assert_allclose(X[:, 1], (y[1] - y[0]) / 0.05)
+    assert wrap_angle(np.pi) == pytest.approx(-np.pi)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"u_lags": (1,)}, "u_lags"),
+        ({"y_lags": ()}, "y_lags"),
+        ({"y_lags": (0, 2), "coordinates": "differences"}, "y_lags"),
+        ({"coordinates": "polar"}, "coordinates"),
+        ({"y_lags": (0, 0)}, "repeat"),
+    ],
+)
+def test_regressor_validation(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        RegressorSpec(**kwargs)
+
+
+def test_identifier_config_validation():
+    with pytest.raises(ValueError, match="identifier.consequent"):
+        IdentifierConfig(consequent="linear", mode="ga")
+    with pytest.raises(ValueError, match="identifier.rules"):
+        IdentifierConfig(n_rules=0)
+    with pytest.raises(ValueError, match="min_width"):
+        IdentifierConfig(min_width=5.0, max_width=4.0)
+
+
+def _data(spec, seed=0, duration=30.0):
+    rng = np.random.default_rng(seed)
+    u = excitation_voltage(ExcitationConfig(duration=duration), 0.05, rng)
+    y = excitation_data(ArmParams(), 0.05, u)
+    k = valid_indices(y.size, spec)
+    return regressor_rows(y, u, k, spec, 0.05), regressor_targets(u, k)
+
+
+def test_paper_initial_population_is_equally_spaced_diagonal():
+    cfg = IdentifierConfig.paper()
+    X, t = _data(cfg.regressor)
+    Xn = fit_scaling(X).apply(X)
+    genes = initial_population(cfg, Xn, t, np.random.default_rng(0))
+    c, w, y, _ = cfg.decode(genes)
+    assert genes.shape == (50, 780)
+    np.testing.assert_allclose(c[0], np.repeat(np.linspace(0, 1, 60)[:, None], 6, axis=1))
+    assert np.all(w > 0)
+
+
+def test_excitation_keeps_the_arm_in_its_working_range():
+    rng = np.random.default_rng(3)
+    u = excitation_voltage(ExcitationConfig(), 0.05, rng)
+    y = excitation_data(ArmParams(), 0.05, u)
+    assert np.max(np.abs(u)) <= 18.0 + 1e-9
+    assert np.max(np.abs(y)) < 2.0
+    assert np.max(np.abs(np.diff(u))) < 3.0  # smoothed: no voltage jumps
+
+
+@pytest.mark.parametrize("preset", ["default", "paper"])
+def test_identification_reduces_cost_and_is_reproducible(preset):
+    cfg = IdentifierConfig.paper() if preset == "paper" else IdentifierConfig()
+    X, t = _data(cfg.regressor)
+    a = identify(X, t, cfg, 7, 15, snapshot_at=(5,))
+    b = identify(X, t, cfg, 7, 15, snapshot_at=(5,))
+    assert np.array_equal(a.best_cost, b.best_cost)
+    assert np.all(np.diff(a.best_cost) <= 1e-12)  # elitism: the best never gets worse on fixed data
+    assert a.best_cost[-1] < a.best_cost[0]
+    assert set(a.snapshots) == {0, 5, 15}
+    # The saved best system reproduces the best cost.
+    pred = a.system(X)
+    assert np.mean((pred - t) ** 2) == pytest.approx(a.best_cost[-1], rel=1e-9)
+
+
+def test_hybrid_beats_pure_ga_on_the_same_budget():
+    X, t = _data(DEFAULT_REGRESSOR)
+    base = IdentifierConfig(consequent="constant", n_rules=20, init_width=0.5)
+    from dataclasses import replace
+
+    ga = identify(X, t, replace(base, mode="ga"), 1, 20, snapshot_at=())
+    hy = identify(X, t, replace(base, mode="hybrid"), 1, 20, snapshot_at=())
+    assert hy.best_cost[-1] < 0.5 * ga.best_cost[-1]

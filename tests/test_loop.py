@@ -1,0 +1,112 @@
+import numpy as np
+import pytest
+
+from genfuzzy.experiments import pose_output, summarize_run
+from genfuzzy.loop import RunResult, run_online
+from genfuzzy.scenarios import scenario_from_mapping
+
+TINY = {
+    "duration": 8.0,
+    "reference": {"period": 4.0},
+    "identifier": {"window": 40, "warm_generations": 3},
+    "excitation": {"duration": 10.0},
+}
+
+
+def _scenario(**extra):
+    data = {**TINY, **extra}
+    return scenario_from_mapping(data, "t")
+
+
+def test_exact_inverse_tracks_the_reference_model():
+    """Equation (1) with the true parameters: the upper bound any inverse controller can reach."""
+    sc = _scenario(controller="exact", duration=40.0, reference={"period": 20.0})
+    res = run_online(sc.loop, 0)
+    err = res.theta[100:] - res.yr[100:]
+    assert res.status == "complete"
+    assert np.sqrt(np.mean(err**2)) < 0.005
+
+
+def test_fuzzy_loop_runs_and_is_reproducible():
+    sc = _scenario()
+    a = run_online(sc.loop, 3)
+    b = run_online(sc.loop, 3)
+    assert a.status == "complete" and a.n == sc.loop.n_samples
+    for name in ("theta", "u", "best_cost", "yr"):
+        assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=True)
+    assert np.all(np.isfinite(a.u))
+    c = run_online(sc.loop, 4)
+    assert not np.array_equal(a.u, c.u)
+
+
+def test_disturbance_takes_effect_at_its_sample():
+    sc = _scenario(disturbance=[{"time": 4.0, "mass": 3.0}], controller="exact")
+    res = run_online(sc.loop, 0)
+    k = int(round(4.0 / sc.loop.dt))
+    assert np.all(res.mass[:k] == 2.0) and np.all(res.mass[k:] == 3.0)
+
+
+def test_stop_keeps_everything_so_far():
+    sc = _scenario()
+    calls = []
+
+    def stop():
+        calls.append(1)
+        return "interrupted by test" if len(calls) >= 25 else ""
+
+    res = run_online(sc.loop, 0, stop=stop)
+    assert res.status == "interrupted" and res.status_sample == 24 and res.n == 25
+    assert res.reason == "interrupted by test"
+    assert all(getattr(res, f).shape == (25,) for f in ("t", "theta", "u", "yr"))
+
+
+def test_diverging_plant_is_reported_not_raised():
+    sc = _scenario(controller="pid", pid={"kp": 5000.0, "ki": 0.0, "kd": 0.0}, angle_bound=50.0)
+    res = run_online(sc.loop, 0)
+    assert res.status == "diverged"
+    assert "sample" in res.reason and res.status_sample is not None
+    assert res.n == res.status_sample + 1
+
+
+def _constructed(errors_per_period, period=4.0, dt=0.05, disturbance=None):
+    """A run whose tracking error is a known constant in each period."""
+    n_per = int(round(period / dt))
+    n = n_per * len(errors_per_period)
+    t = np.arange(n) * dt
+    yr = np.sin(t)
+    err = np.repeat(errors_per_period, n_per)
+    zeros = np.zeros(n)
+    res = RunResult(t=t, y=yr + err, theta=yr + err, yr=yr, r=yr, u=np.linspace(-3, 5, n), u_command=zeros + 1,
+                    best_cost=zeros, unfired=np.zeros(n, bool), mass=zeros + 2, status="complete",
+                    status_sample=None, reason="", seconds=1.0, loop_seconds=0.5, warm_start={})
+    data = {"duration": n * dt, "reference": {"period": period}}
+    if disturbance is not None:
+        data["disturbance"] = [{"time": disturbance, "mass": 3.0}]
+    return scenario_from_mapping(data, "c"), res
+
+
+def test_summary_metrics_on_a_constructed_trajectory():
+    sc, res = _constructed([0.02, 0.01, 0.5, 0.1, 0.03, 0.015, 0.012], disturbance=8.0)
+    s = summarize_run(sc, res)
+    assert s["rmse_nominal"] == pytest.approx(0.01)
+    assert s["rmse_after_change"] == pytest.approx(0.5)
+    assert s["rmse_final"] == pytest.approx(0.012)
+    # First period at or below 2 x 0.01 after which all stay so: the one ending at 24 s.
+    assert s["recovery_time_s"] == pytest.approx(24.0 - 8.0)
+    assert s["max_abs_voltage"] == pytest.approx(1.0)
+    assert s["ms_per_sample"] == pytest.approx(1e3 * 0.5 / res.n)
+
+
+def test_summary_without_disturbance_has_null_change_metrics():
+    sc, res = _constructed([0.3, 0.2, 0.04])
+    s = summarize_run(sc, res)
+    assert s["rmse_nominal"] == pytest.approx(0.04) and s["rmse_final"] == pytest.approx(0.04)
+    assert s["rmse_after_change"] is None and s["recovery_time_s"] is None
+
+
+def test_pose_output_treats_full_turns_as_the_same_pose():
+    sc, res = _constructed([0.0, 0.0])
+    from dataclasses import replace
+
+    res = replace(res, theta=res.yr + 2 * np.pi + 0.01)
+    np.testing.assert_allclose(pose_output(res) - res.yr, 0.01, atol=1e-12)

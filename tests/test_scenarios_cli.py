@@ -1,0 +1,148 @@
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from genfuzzy.scenarios import apply_overrides, load_scenario, paper_scenarios, scenario_from_mapping
+
+ISSUE_EXAMPLE = """
+seed = 0
+duration = 200.0        # s
+dt = 0.05               # s
+noise_std = 0.0         # rad, measurement noise
+[plant]                 # any ArmParams field by name
+mass = 2.0
+[reference]
+shape = "square"        # also "sine", "steps"
+amplitude = 1.0         # rad
+period = 20.0           # s
+[[disturbance]]         # zero or more, each a time and the ArmParams fields it changes
+time = 60.0
+mass = 3.0
+"""
+
+TINY = """
+duration = 6.0
+[reference]
+period = 3.0
+[identifier]
+window = 40
+warm_generations = 2
+[excitation]
+duration = 8.0
+[[disturbance]]
+time = 3.0
+mass = 3.0
+friction = 0.25
+"""
+
+
+def test_the_issue_example_loads(tmp_path):
+    f = tmp_path / "experiment.toml"
+    f.write_text(ISSUE_EXAMPLE)
+    sc = load_scenario(f)
+    assert sc.name == "experiment"
+    assert sc.loop.plant.mass == 2.0 and sc.loop.duration == 200.0
+    assert sc.loop.disturbances[0].time == 60.0 and sc.loop.disturbances[0].changes == {"mass": 3.0}
+
+
+def test_empty_file_is_the_default_scenario(tmp_path):
+    f = tmp_path / "empty.toml"
+    f.write_text("")
+    sc = load_scenario(f)
+    assert sc.loop == scenario_from_mapping({}).loop
+
+
+def test_overrides():
+    data = apply_overrides({"plant": {"mass": 2.0}}, ["plant.mass=3", "reference.shape=sine", "seed=4"])
+    assert data == {"plant": {"mass": 3}, "reference": {"shape": "sine"}, "seed": 4}
+    sc = scenario_from_mapping(apply_overrides({"disturbance": [{"time": 5.0, "mass": 3.0}]},
+                                               ["disturbance.0.mass=4.5"]))
+    assert sc.loop.disturbances[0].changes["mass"] == 4.5
+
+
+def test_paper_preset_is_the_papers_configuration():
+    sc = scenario_from_mapping({"identifier": {"preset": "paper"}})
+    ident = sc.loop.identifier
+    assert ident.regressor.u_lags == (2, 3) and ident.regressor.coordinates == "lags"
+    assert ident.n_rules == 60 and ident.n_genes == 780 and ident.mode == "ga"
+    assert ident.ga.alpha_low == -1.1 and ident.ga.alpha_high == 1.1
+
+
+def test_paper_scenarios_names():
+    names = set(paper_scenarios(quick=True))
+    assert names == {"nominal", "mass-3kg", "mass-4kg", "mass-1kg", "mass-3kg-frozen", "mass-4kg-frozen",
+                     "mass-1kg-frozen"}
+
+
+def _cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "genfuzzy.cli", *args], capture_output=True, text=True,
+                          cwd=cwd, timeout=600)
+
+
+@pytest.mark.slow
+def test_run_end_to_end(tmp_path):
+    f = tmp_path / "tiny.toml"
+    f.write_text(TINY)
+    out = tmp_path / "out"
+    p = _cli("run", str(f), "--out", str(out), "--set", "plant.mass=2.5")
+    assert p.returncode == 0, p.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["complete"] is True
+    s = summary["scenarios"]["tiny"]
+    for key in ("rmse_nominal", "rmse_after_change", "rmse_final", "recovery_time_s", "max_abs_voltage",
+                "saturated_samples", "unfired_samples", "ms_per_sample", "seed", "settings"):
+        assert key in s
+    assert s["settings"]["plant"]["mass"] == 2.5
+    assert s["settings"]["disturbances"] == [{"time": 3.0, "mass": 3.0, "friction": 0.25}]
+    lines = (out / "tiny.csv").read_text().splitlines()
+    assert lines[0].startswith("time,") and len(lines) == 1 + 120
+    for name in ("tiny.png", "tiny-after-change.png", "tiny-converged.png", "report.md"):
+        assert (out / name).stat().st_size > 0
+
+
+@pytest.mark.slow
+def test_identify_end_to_end(tmp_path):
+    out = tmp_path / "ident"
+    p = _cli("identify", "--out", str(out), "--generations", "25", "--seed", "1", "--preset", "paper")
+    assert p.returncode == 0, p.stderr
+    s = json.loads((out / "summary.json").read_text())
+    for key in ("train_rmse", "train_nrmse", "validation_rmse", "validation_nrmse", "generations", "seconds",
+                "seed"):
+        assert key in s
+    assert s["generations"] == 25 and s["seed"] == 1
+    for name in ("identification-gen5.png", "identification-gen20.png", "identification-gen25.png",
+                 "identification-cost.png", "identification-model.json"):
+        assert (out / name).exists()
+    from genfuzzy.fuzzy import FuzzySystem
+
+    assert FuzzySystem.load(out / "identification-model.json").n_rules == 60
+
+
+@pytest.mark.slow
+def test_plant_subcommand(tmp_path):
+    f = tmp_path / "v.csv"
+    f.write_text("time,voltage\n0,0\n1,16.5\n3,-5\n")
+    out = tmp_path / "o.csv"
+    p = _cli("plant", str(f), str(out), "--dt", "0.1", "--set", "plant.mass=3")
+    assert p.returncode == 0, p.stderr
+    rows = out.read_text().splitlines()
+    assert rows[0] == "time,voltage,theta,omega,current" and len(rows) == 1 + 31
+    import numpy as np
+
+    from genfuzzy.plant import ArmParams, simulate
+
+    data = np.loadtxt(out, delimiter=",", skiprows=1)
+    states = simulate(ArmParams(mass=3.0), 0.1, data[:-1, 1])
+    np.testing.assert_allclose(data[:, 2:], states, atol=1e-10)
+
+
+def test_cli_bad_setting_is_one_line_exit_2(tmp_path):
+    f = tmp_path / "bad.toml"
+    f.write_text("[plant]\nmas = 3.0\n")
+    p = _cli("run", str(f), "--out", str(tmp_path / "never"))
+    assert p.returncode == 2
+    assert "plant.mas" in p.stderr and len(p.stderr.strip().splitlines()) == 1
+    assert not Path(tmp_path / "never").exists()
