@@ -203,6 +203,29 @@ def test_far_away_samples_stay_finite_with_extreme_widths():
     assert np.all(np.isfinite(out)) and unfired.tolist() == [[True, False, False]]
 
 
+@pytest.mark.parametrize("n", [4, 6])
+def test_huge_negative_memberships_do_not_leak(n):
+    # Rule 0 has widths 2**-300: away from its center 1 - |x - c| * 2 / w is about -2**299, and a
+    # sample at 2**-301 from the center on the last input has a membership of exactly 0 there. The
+    # raw product of such terms overflows (to inf, then NaN after the 0 for n = 6); the kernels
+    # must still see a firing of exactly 0, as the reference does. Rule 1 (w = 2) fires wherever
+    # x_0 is within 1 of 0.
+    c = np.zeros((1, 2, n))
+    w = np.full((1, 2, n), 2.0**-300)
+    w[0, 1] = 2.0
+    y = np.array([[5.0, -3.0]])
+    x = np.full((4, n), 0.25)
+    x[0, -1] = 2.0**-301  # rule 0's boundary on the last input: only rule 1 fires
+    x[1, 0] = 1.0  # rule 1's boundary: no rule fires (nearest: rule 1, distance 1)
+    x[2] = 0.0  # rule 0's center: both fire fully
+    ref, ref_unfired = evaluate_population_reference(c, w, y, x, return_unfired=True)
+    out, unfired = evaluate_population(c, w, y, x, return_unfired=True)
+    assert ref_unfired[0].tolist() == [False, True, False, False]
+    np.testing.assert_array_equal(unfired, ref_unfired)
+    np.testing.assert_array_equal(out, ref)
+    assert out[0].tolist() == [-3.0, -3.0, 1.0, -3.0]
+
+
 # ----------------------------------------------------------------------------------------------
 # Closed forms
 # ----------------------------------------------------------------------------------------------

@@ -51,6 +51,7 @@ skipping the (block, rule) pairs that cannot fire.
 from __future__ import annotations
 
 import os
+import struct
 
 import numpy as np
 
@@ -79,6 +80,28 @@ def _njit(*args, **kwargs):
 
 
 _prange = numba.prange if HAVE_NUMBA else range
+
+
+def _sign_bits_python(x):
+    return struct.unpack("<q", struct.pack("<d", x))[0]
+
+
+if HAVE_NUMBA:
+    from llvmlite import ir as _llvm_ir
+    from numba.core import types as _nb_types
+    from numba.extending import intrinsic as _intrinsic
+
+    @_intrinsic
+    def _sign_bits(typingctx, x):
+        """The bits of a float64 as an int64 (negative exactly when the sign bit is set)."""
+
+        def codegen(context, builder, signature, args):
+            return builder.bitcast(args[0], _llvm_ir.IntType(64))
+
+        return _nb_types.int64(_nb_types.float64), codegen
+
+else:  # pragma: no cover
+    _sign_bits = _sign_bits_python
 
 
 # ----------------------------------------------------------------------------------------------
@@ -277,6 +300,13 @@ def _active_rules(b, lo, hi, cT, hT, g, active):
 # input order) and adding it to num and den. Each loop is written out with its inputs as scalars
 # and rows: helper functions taking array views, or the mode as an argument, ran 2-10 times slower
 # (reference counting of the views and lost vectorization).
+#
+# For 4 and 6 inputs the clamp max(t, 0) of every membership t = 1 - |x - c| h is replaced by one
+# test of the OR of the sign bits of all t: the product of the raw t equals the reference's
+# product of max(t, 0) bit for bit when every t > 0 (or one is +0 and the rest positive: both
+# give +0), and is replaced by 0 whenever some t < 0, whatever the raw product (even inf or NaN).
+# The OR runs on the integer/logic ports, which saves one floating-point operation per membership
+# (about 5 % on the whole call).
 
 
 @_njit
@@ -298,7 +328,13 @@ def _blocks4(y, xb, lo, hi, num, den, cT, hT, g, active, f):
             c0, h0, c1, h1 = cT[0, L], hT[0, L], cT[1, L], hT[1, L]
             c2, h2, c3, h3 = cT[2, L], hT[2, L], cT[3, L], hT[3, L]
             for k in range(block):
-                v = ((_mu(x0[k], c0, h0) * _mu(x1[k], c1, h1)) * _mu(x2[k], c2, h2)) * _mu(x3[k], c3, h3)
+                t0 = 1.0 - abs(x0[k] - c0) * h0
+                t1 = 1.0 - abs(x1[k] - c1) * h1
+                t2 = 1.0 - abs(x2[k] - c2) * h2
+                t3 = 1.0 - abs(x3[k] - c3) * h3
+                v = ((t0 * t1) * t2) * t3
+                neg = _sign_bits(t0) | _sign_bits(t1) | _sign_bits(t2) | _sign_bits(t3)
+                v = v if neg >= 0 else 0.0
                 nv[k] += yL * v
                 dv[k] += v
 
@@ -325,10 +361,22 @@ def _blocks6(y, xb, lo, hi, num, den, cT, hT, g, active, f):
             c2, h2, c3, h3 = cT[2, L], hT[2, L], cT[3, L], hT[3, L]
             c4, h4, c5, h5 = cT[4, L], hT[4, L], cT[5, L], hT[5, L]
             for k in range(block):
-                v = (
-                    (((_mu(x0[k], c0, h0) * _mu(x1[k], c1, h1)) * _mu(x2[k], c2, h2)) * _mu(x3[k], c3, h3))
-                    * _mu(x4[k], c4, h4)
-                ) * _mu(x5[k], c5, h5)
+                t0 = 1.0 - abs(x0[k] - c0) * h0
+                t1 = 1.0 - abs(x1[k] - c1) * h1
+                t2 = 1.0 - abs(x2[k] - c2) * h2
+                t3 = 1.0 - abs(x3[k] - c3) * h3
+                t4 = 1.0 - abs(x4[k] - c4) * h4
+                t5 = 1.0 - abs(x5[k] - c5) * h5
+                v = ((((t0 * t1) * t2) * t3) * t4) * t5
+                neg = (
+                    _sign_bits(t0)
+                    | _sign_bits(t1)
+                    | _sign_bits(t2)
+                    | _sign_bits(t3)
+                    | _sign_bits(t4)
+                    | _sign_bits(t5)
+                )
+                v = v if neg >= 0 else 0.0
                 nv[k] += yL * v
                 dv[k] += v
 
