@@ -266,7 +266,8 @@ def bench_generation(bp, args) -> dict:
     }
     gmed = out["ms_per_generation"]["genfuzzy"]
     peer_ms = {k: v for k, v in out["ms_per_generation"].items() if k != "genfuzzy"}
-    ratios = {"genfuzzy_over_floor": gmed / floor_ms}
+    cost_ms = out["detail"]["genfuzzy"]["breakdown_median_ms"]["cost"]
+    ratios = {"genfuzzy_over_floor": gmed / floor_ms, "population_cost_only_over_floor": cost_ms / floor_ms}
     if peer_ms:
         fastest = min(peer_ms, key=peer_ms.get)
         ratios |= {"fastest_peer": fastest, "fastest_peer_over_genfuzzy": peer_ms[fastest] / gmed}
@@ -536,11 +537,13 @@ def bench_scaling(bp, args, online: dict) -> dict:
             c, w, y = fuzzy.decode(genes, cfg["R"], bp.N_IN)
             np.maximum(w, W_MIN, out=w)
             s = time_call(lambda c=c, w=w, y=y, Xn=Xn, t=t: fuzzy.population_cost(c, w, y, Xn, t), budget)
-            points.append({axis: v, "ms": s["median_ms"], "reps": s["n"]})
+            points.append({axis: v, "ms": s["median_ms"], "min_ms": s["min_ms"], "reps": s["n"]})
             log(f"[5] {axis} = {v}: {s['median_ms']:.3f} ms")
         series[axis] = {
             "points": points,
             "exponent": slope([p[axis] for p in points], [p["ms"] for p in points]),
+            # the minimum is robust to preemption on a shared machine; medians are the headline
+            "exponent_of_min": slope([p[axis] for p in points], [p["min_ms"] for p in points]),
             "fixed": {k: base[k] for k in base if k != axis},
         }
     gs = [g for g in ONLINE_GENERATIONS if g > 0]
@@ -557,7 +560,8 @@ def bench_scaling(bp, args, online: dict) -> dict:
         "excitation and [0, 1] min/max normalization, just longer), and make_population with "
         "its R and POP set (centers at evenly spaced window samples + N(0, 0.02), widths "
         "U(0.6, 1.4), outputs t + N(0, 1))",
-        "fit": "np.polyfit(log x, log ms, 1)[0] over every point of the series",
+        "fit": "np.polyfit(log x, log ms, 1)[0] over every point of the series (exponent: medians; "
+        "exponent_of_min: minima, less sensitive to other load)",
     }
 
 
@@ -632,6 +636,7 @@ def table(res: dict) -> str:
     lines.append(
         f"   genfuzzy / floor = {r['genfuzzy_over_floor']:.2f}   (target <= {TARGETS['floor_ratio_at_most']})"
     )
+    lines.append(f"   population_cost alone / floor = {r['population_cost_only_over_floor']:.2f}")
     lines.append(f"   genfuzzy <= 1 ms: {gen['targets']['median_ms_at_most_1']}")
     ck = gen["check_vs_peers_mse_population"]
     lines.append(
@@ -687,7 +692,8 @@ def table(res: dict) -> str:
     for axis, s in res["scaling"]["series"].items():
         key = next(k for k in s["points"][0] if k not in ("ms", "reps"))
         pts = ", ".join(f"{p[key]}: {p['ms']:.3g}" for p in s["points"])
-        lines.append(f"   {axis:<22} k = {s['exponent']:5.2f}   [{pts}]")
+        k_min = f" (of minima {s['exponent_of_min']:.2f})" if "exponent_of_min" in s else ""
+        lines.append(f"   {axis:<22} k = {s['exponent']:5.2f}{k_min}   [{pts}]")
     return "\n".join(lines)
 
 
