@@ -17,35 +17,43 @@ with a tight bounding box in every input. For each chromosome and block, a test 
 rules drops every rule whose support misses the block's box in some input: the test evaluates the
 membership at the box corner nearest the center with the same floating-point expression as the
 kernel, and the computed membership is monotone in x, so a dropped rule has exactly zero firing for
-every sample in the block. For each surviving (block, rule) pair the firing is computed
-branch-free over the block's samples, two or three inputs per pass over a block-sized buffer (the
-inputs are padded to a whole number of passes with identity inputs, ``h = 0`` so ``mu = 1``
-exactly), which the compiler vectorizes.
+every sample in the block. For each surviving (block, rule) pair the firing is computed branch-free
+over the block's samples in one loop over all inputs (4 or 6, smaller counts padded with identity
+inputs, ``h = 0`` so ``mu = 1`` exactly; more inputs go three at a time through a buffer), which
+the compiler vectorizes. The nearest-rule fallback only runs for the samples that no rule fired.
 
-Measured variants (median of 300 calls, one core of the 2-core Xeon this was written on, cost of
-P = 40 children, R = 60, n = 6, N = 400, the peers' data from ``bench_peers.make_data`` and
-``make_population``; ms per call):
+Measured variants (ms per call, median of 60-300 calls, best of several interleaved rounds; one
+core of the shared 2-core Xeon this was written on; cost of P = 40 children, R = 60, n = 6,
+N = 400 on the peers' data, ``bench_peers.make_data`` and ``make_population``):
 
-=====================================================================  ========  ========
-variant                                                                 wide      narrow
-=====================================================================  ========  ========
-plain NumPy broadcasting, peers' ``mse_population`` ((P, R, N, n))      93        94
-NumPy fallback here (loop over rules, broadcast over (P, N))            18        23
-naive fused loop: p, sample, rule, input, early exit                    5.9       5.3
-rules outer, samples inner (transposed x), early exit                   4.5       3.5
-samples sorted by x0, binary-searched range per rule, early exit        5.3       3.2
-  same, branch-free passes over the range (vectorized)                  1.29      1.5
-dense branch-free passes over all samples (vectorized)                  1.29      2.2
-dense, all six inputs in one pass (n = 6 hard-coded)                    1.03      1.8
-k-d blocks of 16, box test, one pass per input                          1.15      0.56
-k-d blocks of 16, box test, 3 inputs per pass (kept)                    0.92      0.50
-=====================================================================  ========  ========
+=================================================================  ======  ======
+variant                                                             wide    narrow
+=================================================================  ======  ======
+plain NumPy broadcasting, the peers' ``mse_population``             93      94
+NumPy fallback here (loop over rules, broadcast over (P, N))        18      23
+naive fused loop: p, sample, rule, input, early exit                5.9     5.3
+rules outer, samples inner (transposed x), early exit               4.5     3.5
+samples sorted by x0, binary-searched range per rule, early exit    5.3     3.2
+  same, branch-free passes over the range (vectorized)              1.29    1.5
+dense branch-free, one pass per input (vectorized)                  1.29    2.2
+dense, all six inputs in one pass (n = 6 hard-coded)                1.03    1.8
+k-d blocks of 16, box test, one pass per input                      1.15    0.56
+k-d blocks of 16, box test, three inputs per pass                   0.92    0.50
+k-d blocks of 40, box test, all inputs in one pass, max(t, 0)       0.81    0.46
+  same with the sign-bit test (kept; n = 4: 0.66 and 0.32)          0.77    0.44
+=================================================================  ======  ======
 
 "wide" is the peers' population (widths U(0.6, 1.4) on inputs in [0, 1]: 46 % of the (rule,
 sample) pairs fire), "narrow" the same centers with trained-like widths U(0.1, 0.3) (4 % fire, 6 %
-of the samples fire no rule and take the nearest-rule fallback). The dense floor of this exact
-(no fused multiply-add) arithmetic is about 1 ms for 256-bit vectors; the blocks get under it by
-skipping the (block, rule) pairs that cannot fire.
+of the samples fire no rule and take the nearest-rule fallback). The early-exit loops lose to
+branch-free vector code because the firing pattern is unpredictable. The dense floor of this exact
+arithmetic (no fused multiply-add) is about 1 ms with 256-bit vectors; the blocks get under it by
+skipping the (block, rule) pairs that cannot fire (wide: 65 % of the pair-samples are computed,
+46 % fire). Tried and not kept: two rules per loop, per-rule parameters interleaved, box tests and
+the fallback search fused over the inputs (within noise); blocks of 24-48 samples (within 3 %
+of 40); 512-bit vectors (12 % faster, but only through the process-wide ``NUMBA_CPU_FEATURES``).
+``cost_jit_parallel`` spreads the chromosomes over numba's threads (about 2x on two idle cores,
+much slower when the cores are busy).
 """
 
 from __future__ import annotations
@@ -55,7 +63,15 @@ import struct
 
 import numpy as np
 
-__all__ = ["HAVE_NUMBA", "BLOCK", "cost_numpy", "evaluate_numpy", "cost_jit", "evaluate_jit"]
+__all__ = [
+    "HAVE_NUMBA",
+    "BLOCK",
+    "cost_numpy",
+    "evaluate_numpy",
+    "cost_jit",
+    "cost_jit_parallel",
+    "evaluate_jit",
+]
 
 try:  # pragma: no cover - exercised by the import itself
     if os.environ.get("GENFUZZY_DISABLE_JIT") == "1":

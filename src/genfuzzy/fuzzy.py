@@ -22,8 +22,8 @@ The paper is silent on a sample where every firing is exactly 0 (the sum is 0). 
 is then the output center of the *nearest* rule, nearest meaning the smallest normalized Chebyshev
 distance ``max_i 2 |x_i - c_iL| / w_iL`` (the factor by which the rule's widths would have to grow
 for it to fire; ties go to the lowest rule index). An inverse controller thus still produces a
-sensible voltage just outside the region it has learned, instead of 0 V, and the output stays a
-continuous-looking, bounded function of the rules. Such samples are reported: ``return_unfired``
+sensible voltage just outside the region it has learned instead of 0 V, and every output lies
+within the range of the output centers. Such samples are reported: ``return_unfired``
 of :func:`evaluate_population` gives the mask, :func:`population_cost` the count per chromosome.
 
 Gene layout
