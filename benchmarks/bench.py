@@ -589,7 +589,18 @@ def machine() -> dict:
             {"api": p["user_api"], "lib": p["internal_api"], "num_threads": p["num_threads"]}
             for p in threadpool_info()
         ]
+
+    def git(*cmd):
+        try:
+            proc = subprocess.run(["git", *cmd], capture_output=True, text=True, cwd=HERE.parent, timeout=10)
+        except (OSError, subprocess.TimeoutExpired):
+            return None
+        return proc.stdout.strip() if proc.returncode == 0 else None
+
+    status = git("status", "--porcelain", "--", "src")
     return {
+        "git_commit": git("rev-parse", "--short", "HEAD"),
+        "src_modified_files": None if status is None else len(status.splitlines()),
         "cpu": cpu,
         "logical_cpus": os.cpu_count(),
         "python": platform.python_version(),
