@@ -272,8 +272,11 @@ if HAVE_NUMBA:
         return F, unf
 
 
-def fit_linear(centers, widths, prior_outputs, prior_slopes, X, t, ridge):
+def fit_linear(centers, widths, prior_outputs, prior_slopes, X, t, ridge, weights=None):
     """First-order consequents by ridge least squares for every chromosome (compiled if possible).
+
+    ``weights`` (N,), optional: per-row weights of the squared errors (the cost is then the
+    weighted mean); None weighs every row 1.
 
     The sparse firing is turned into dense features by a compiled kernel; the Gram matrices and
     solves go to BLAS/LAPACK through batched NumPy calls. Returns (outputs (P, R), slopes
@@ -283,12 +286,24 @@ def fit_linear(centers, widths, prior_outputs, prior_slopes, X, t, ridge):
     W = np.ascontiguousarray(widths, dtype=np.float64)
     X = np.ascontiguousarray(X, dtype=np.float64)
     t = np.ascontiguousarray(t, dtype=np.float64)
-    if not HAVE_NUMBA:
+    if not HAVE_NUMBA and weights is None:
         return fit_linear_reference(C, W, prior_outputs, prior_slopes, X, t, ridge)
     P, R, n = C.shape
     N = X.shape[0]
     K = R * (n + 1)
-    F, unfired = _linear_features(C, W, X)
+    if HAVE_NUMBA:
+        F, unfired = _linear_features(C, W, X)
+    else:
+        phi, mask = normalized_firing(C, W, X)
+        dx = X[None, :, None, :] - C[:, None, :, :]
+        F = np.concatenate([phi[..., None], phi[..., None] * dx], axis=-1).reshape(P, N, K)
+        unfired = mask.sum(axis=1)
+    if weights is not None:
+        wts = np.asarray(weights, dtype=np.float64)
+        root = np.sqrt(wts)
+        F = F * root[None, :, None]
+        t = t * root
+        N = float(wts.sum())
     prior = np.concatenate([np.asarray(prior_outputs, dtype=np.float64)[..., None],
                             np.asarray(prior_slopes, dtype=np.float64)], axis=-1).reshape(P, K)
     lam = ridge * N / K + 1e-12
@@ -298,6 +313,6 @@ def fit_linear(centers, widths, prior_outputs, prior_slopes, X, t, ridge):
     rhs = Ft @ t + lam * prior
     theta = np.linalg.solve(gram, rhs[..., None])[..., 0]
     resid = F @ theta[..., None]
-    cost = np.mean((resid[..., 0] - t[None, :]) ** 2, axis=1)
+    cost = np.sum((resid[..., 0] - t[None, :]) ** 2, axis=1) / N
     theta = theta.reshape(P, R, n + 1)
     return theta[..., 0], theta[..., 1:], cost, unfired

@@ -171,23 +171,30 @@ def _cmd_identify(args) -> int:
     out = _prepare_out(args.out)
     bar = _progress(args.generations, "identify")
 
+    stop = _Stop().install()
+
     def cb(g, cost):
         bar.update(1)
         if g % 50 == 0:
             bar.set_postfix(cost=f"{cost:.4g}")
+        return bool(stop())
 
     exp = identification_experiment(cfg, seed=args.seed, generations=args.generations,
                                     snapshot_at=(5, 20), callback=cb)
     bar.close()
     write_identification(exp, cfg, out)
-    summary = dict(exp["summary"], preset=args.preset, complete=True)
+    done = len(exp["result"].best_cost) - 1
+    summary = dict(exp["summary"], preset=args.preset, complete=done == args.generations,
+                   generations_done=done)
+    if stop():
+        summary["reason"] = stop()
     write_json(out / "summary.json", summary)
     s = summary
     print(f"identification ({args.preset}, {cfg.mode}, {args.generations} generations, seed {args.seed}): "
           f"train NRMSE {s['train_nrmse']:.4f}, validation NRMSE {s['validation_nrmse']:.4f} "
           f"(RMSE {s['validation_rmse']:.3f} V), {s['seconds']:.1f} s")
-    print(f"wrote {out}")
-    return 0
+    print(f"wrote {out}" + ("" if summary["complete"] else f" (incomplete: {stop()})"))
+    return 0 if summary["complete"] else 130
 
 
 # ----------------------------------------------------------------------------------- run, paper
@@ -267,7 +274,8 @@ def _cmd_paper(args) -> int:
     ident_cfgs = {"default": IdentifierConfig(), "paper": IdentifierConfig.paper()}
     for name, cfg in ident_cfgs.items():
         print(f"identification ({name}, {gens} generations) ...", flush=True)
-        exp = identification_experiment(cfg, seed=seeds[0], generations=gens)
+        exp = identification_experiment(cfg, seed=seeds[0], generations=gens,
+                                        callback=lambda g, cost: bool(stop()))
         write_identification(exp, cfg, out, prefix=f"identification-{name}")
         data["identification"][name] = exp["summary"]
         write_json(out / "summary.json", data)

@@ -235,6 +235,7 @@ def identification_experiment(
     started = time.perf_counter()
     result = identify(X, t, config, ga_rng, generations, snapshot_at=snapshot_at, callback=callback)
     seconds = time.perf_counter() - started
+    generations = len(result.best_cost) - 1  # fewer if stopped early
     fit = result.system(X)
     fit_val = result.system(Xv)
     train_rmse = float(np.sqrt(np.mean((fit - t) ** 2)))

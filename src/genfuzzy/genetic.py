@@ -519,9 +519,29 @@ def mutate(
         out[rows] += noise((rows.size, n_genes)) * sigma
         return out
     p = rate if per == "gene" else rate / np.sqrt(n_genes)
-    rows, cols = np.nonzero(rng.random((n, n_genes)) < p)
+    flat = _bernoulli_positions(n * n_genes, p, rng)
+    rows, cols = np.divmod(flat, n_genes)
     out[rows, cols] += noise(rows.size) * sigma[cols]
     return out
+
+
+def _bernoulli_positions(n: int, p: float, rng: np.random.Generator) -> np.ndarray:
+    """Indices i < n hit by independent Bernoulli(p) trials, in increasing order.
+
+    Exactly the distribution of ``np.nonzero(rng.random(n) < p)``, drawn as geometric gaps
+    between hits: about n p draws instead of n, which matters at the low per-gene rates of long
+    chromosomes (0.3 / sqrt(780) = 1 %).
+    """
+    if p <= 0.0 or n == 0:
+        return np.empty(0, dtype=np.int64)
+    if p >= 0.2:  # dense: the mask is cheaper than the gaps
+        return np.flatnonzero(rng.random(n) < p)
+    mean = n * p
+    chunk = int(mean + 6.0 * np.sqrt(mean) + 16)
+    pos = np.cumsum(rng.geometric(p, chunk)) - 1
+    while pos[-1] < n:  # rare: extend with more gaps
+        pos = np.concatenate([pos, pos[-1] + np.cumsum(rng.geometric(p, chunk))])
+    return pos[pos < n]
 
 
 # --------------------------------------------------------------------------------------------------

@@ -367,9 +367,11 @@ def initial_population(
 
 
 def evaluate_genes(
-    genes: np.ndarray, Xn: np.ndarray, t: np.ndarray, config: IdentifierConfig
+    genes: np.ndarray, Xn: np.ndarray, t: np.ndarray, config: IdentifierConfig, weights=None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Cost (MSE, V^2) of every chromosome on normalized rows ``Xn`` with targets ``t``.
+
+    ``weights`` (N,) weigh the rows (first-order consequents only; e.g. anchor rows online).
 
     Returns
     -------
@@ -381,7 +383,7 @@ def evaluate_genes(
     """
     c, w, y, a = config.decode(genes)
     if config.linear:
-        y, a, cost, unfired = fit_linear(c, w, y, a, Xn, t, config.ridge)
+        y, a, cost, unfired = fit_linear(c, w, y, a, Xn, t, config.ridge, weights)
         genes = config.encode(c, w, y, a)
     elif config.mode == "hybrid":
         y, cost, unfired = fit_outputs(c, w, y, Xn, t, config.ridge)
@@ -446,7 +448,8 @@ class Identifier:
         state = init_state(genes, cost, config.ga, sigma=sigma, lower=lower, upper=upper)
         return cls(config, scaling, state)
 
-    def generation(self, Xn: np.ndarray, t: np.ndarray, rng: np.random.Generator, *, moved: bool) -> int:
+    def generation(self, Xn: np.ndarray, t: np.ndarray, rng: np.random.Generator, *, moved: bool,
+                   weights=None) -> int:
         """One GA generation on normalized data; returns unfired samples of the best chromosome.
 
         With ``moved`` (the online window moved since the last call), the survivors (the elite
@@ -458,13 +461,13 @@ class Identifier:
         children = ask(state, cfg.ga, rng)
         if moved:
             elite = np.argsort(state.cost, kind="stable")[: cfg.ga.elite]
-            cost_e, genes_e, _ = evaluate_genes(state.genes[elite], Xn, t, cfg)
+            cost_e, genes_e, _ = evaluate_genes(state.genes[elite], Xn, t, cfg, weights)
             cost = np.full(state.cost.shape, np.inf)
             cost[elite] = cost_e
             genes = state.genes.copy()
             genes[elite] = genes_e
             state = reevaluate(replace(state, genes=genes), cost)
-        cost_c, children, _ = evaluate_genes(children, Xn, t, cfg)
+        cost_c, children, _ = evaluate_genes(children, Xn, t, cfg, weights)
         self.state = tell(state, children, cost_c, cfg.ga)
         return 0
 
@@ -493,7 +496,8 @@ def identify(
         Targets u(k - 1) (V).
     rng : seed or numpy.random.Generator
     callback : callable(generation, best_cost) or None
-        Progress reporting (the library never prints).
+        Progress reporting (the library never prints). Returning True stops the run early (the
+        result then holds the generations done; ``best_cost`` is cut to them).
     """
     rng = np.random.default_rng(rng)
     init_rng, ga_rng = rng.spawn(2)
@@ -508,8 +512,10 @@ def identify(
         best[g] = ident.state.best_cost
         if g in wanted:
             snapshots[g] = ident.state.best_genes.copy()
-        if callback is not None:
-            callback(g, best[g])
+        if callback is not None and callback(g, best[g]):
+            best = best[: g + 1]
+            snapshots[g] = ident.state.best_genes.copy()
+            break
     system = ident.best_system()
     _, unfired = system.evaluate(X, return_unfired=True)
     return IdentificationResult(

@@ -123,6 +123,11 @@ class LoopConfig:
     warm_generations : int
         Offline generations on excitation data before the loop starts (0: no warm start; the
         controller then starts from the untrained initial population).
+    anchor_rows, anchor_weight : int, float
+        Online, ``anchor_rows`` rows of the warm-start data (equally spaced) stay in every
+        least-squares fit with weight ``anchor_weight`` each (first-order consequents only): a
+        leak toward the offline model in the directions closed-loop data does not excite (the
+        sigma-modification of adaptive control, in data form). 0 rows: off.
     online_mutation_scale : float
         Online, the GA's mutation steps are multiplied by this factor: the antecedents (centers,
         widths) then drift slowly while the consequents follow the data by least squares. Measured:
@@ -138,6 +143,11 @@ class LoopConfig:
         parameters and the reference model's exact derivatives (an upper bound).
     pid_gains : tuple of float
         (Kp V/rad, Ki V/(rad s), Kd V s/rad) for ``controller = "pid"``.
+    feedback_gains : tuple of float
+        (Kp V/rad, Kd V s/rad) of a feedback term added to the fuzzy inverse controller's output,
+        u = f(yr...) + Kp (yr - y) + Kd (dyr - dy) with backward-difference rates (beyond the
+        paper; (0, 0) is the paper's pure inverse feedforward). The identifier learns from the
+        voltage actually applied, so it still identifies the plant's inverse.
     angle_bound : float
         |theta| beyond which the plant is declared diverged (rad).
     """
@@ -152,11 +162,14 @@ class LoopConfig:
     generations_per_sample: int = 1
     warm_generations: int = 50
     online_mutation_scale: float = 0.05
+    anchor_rows: int = 0
+    anchor_weight: float = 0.1
     excitation: ExcitationConfig = field(default_factory=ExcitationConfig)
     noise_std: float = 0.0
     voltage_limit: float | None = None
     controller: str = "fuzzy"
     pid_gains: tuple = (60.0, 30.0, 12.0)
+    feedback_gains: tuple = (0.0, 0.0)
     angle_bound: float = 1e4
 
     @property
@@ -311,6 +324,10 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None) -> RunResul
         # online GA never fits a handful of rows.
         for x_row, target in zip(Xe[-config.window :], te[-config.window :], strict=True):
             window.push(x_row, target)
+        anchor = None
+        if config.anchor_rows > 0 and ident.config.linear:
+            ia = np.linspace(0, te.size - 1, min(config.anchor_rows, te.size)).round().astype(np.int64)
+            anchor = (Xe[ia], te[ia])
         system = ident.best_system()
         if config.online_mutation_scale != 1.0:
             ga = ident.config.ga
@@ -354,15 +371,26 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None) -> RunResul
                 row = regressor_rows(y_h, u_h, i, spec, dt)
                 window.push(ident.scaling.apply(row), u_h[i - 1])
                 Xw, tw = window.view()
+                weights = None
+                if anchor is not None:
+                    Xw = np.concatenate([Xw, anchor[0]])
+                    tw = np.concatenate([tw, anchor[1]])
+                    weights = np.ones(tw.size)
+                    weights[-anchor[1].size :] = config.anchor_weight
                 if Xw.shape[0] >= min(config.window, 4 * spec.n_inputs):
                     for g in range(config.generations_per_sample):
-                        ident.generation(Xw, tw, ga_rng, moved=(g == 0))
+                        ident.generation(Xw, tw, ga_rng, moved=(g == 0), weights=weights)
                     system = ident.best_system()
                 out_cost[k] = ident.state.best_cost
             xq = regressor_rows(yr_h, u_h, i + 1, spec, dt)
             value, unfired = system.evaluate(xq[None, :], return_unfired=True)
             u_cmd = float(value[0])
             out_unfired[k] = bool(unfired[0])
+            fb_kp, fb_kd = config.feedback_gains
+            if fb_kp or fb_kd:
+                err = yr_h[i] - y
+                derr = (err - (yr_h[i - 1] - y_h[i - 1])) / dt if k > 0 else 0.0
+                u_cmd += fb_kp * err + fb_kd * derr
         elif config.controller == "pid":
             kp, ki, kd = config.pid_gains
             err = yr_h[i] - y

@@ -39,7 +39,7 @@ TOP_LEVEL_KEYS = {
     "angle_bound": 1e4,
     "name": None,
 }
-TABLES = ("plant", "reference", "disturbance", "identifier", "ga", "excitation", "pid")
+TABLES = ("plant", "reference", "disturbance", "identifier", "ga", "excitation", "pid", "feedback")
 IDENTIFIER_KEYS = {
     "preset": "default",
     "rules": 10,
@@ -61,8 +61,11 @@ IDENTIFIER_KEYS = {
     "generations_per_sample": 1,
     "warm_generations": 50,
     "online_mutation_scale": 0.05,
+    "anchor_rows": 0,
+    "anchor_weight": 0.1,
 }
 PID_KEYS = {"kp": 60.0, "ki": 30.0, "kd": 12.0}
+FEEDBACK_KEYS = {"kp": 0.0, "kd": 0.0}
 CONTROLLERS = ("fuzzy", "pid", "exact")
 
 
@@ -204,6 +207,10 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
                            ident_data.get("online_mutation_scale",
                                           1.0 if preset == "paper" else defaults["online_mutation_scale"]),
                            low=0, high=100)
+    anchor_rows = _number("identifier.anchor_rows", ident_data.get("anchor_rows", defaults["anchor_rows"]),
+                          low=0, high=10**6, integer=True)
+    anchor_weight = _number("identifier.anchor_weight",
+                            ident_data.get("anchor_weight", defaults["anchor_weight"]), low=0, high=1e6)
 
     ex_data = data.get("excitation", {})
     ex_names = [f.name for f in fields(ExcitationConfig)]
@@ -219,6 +226,12 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
     pid = {**PID_KEYS, **pid_data}
     for key, value in pid.items():
         _number(f"pid.{key}", value, low=0, high=1e6)
+
+    fb_data = data.get("feedback", {})
+    _check_keys("feedback", fb_data, FEEDBACK_KEYS)
+    fb = {**FEEDBACK_KEYS, **fb_data}
+    for key, value in fb.items():
+        _number(f"feedback.{key}", value, low=0, high=1e6)
 
     dist_list = data.get("disturbance", [])
     if isinstance(dist_list, dict):
@@ -261,11 +274,14 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
         generations_per_sample=gps,
         warm_generations=warm,
         online_mutation_scale=float(online_scale),
+        anchor_rows=int(anchor_rows),
+        anchor_weight=float(anchor_weight),
         excitation=excitation,
         noise_std=float(noise),
         voltage_limit=None if vlim is None else float(vlim),
         controller=controller,
         pid_gains=(float(pid["kp"]), float(pid["ki"]), float(pid["kd"])),
+        feedback_gains=(float(fb["kp"]), float(fb["kd"])),
         angle_bound=float(angle_bound),
     )
     return Scenario(name=name, seed=int(seed), loop=loop, source=data)
