@@ -158,7 +158,7 @@ class LoopConfig:
     disturbances: tuple = ()
     reference: ReferenceConfig = field(default_factory=ReferenceConfig)
     identifier: IdentifierConfig = field(default_factory=IdentifierConfig)
-    window: int = 400
+    window: int = 600
     generations_per_sample: int = 1
     warm_generations: int = 50
     online_mutation_scale: float = 0.05

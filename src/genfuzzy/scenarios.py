@@ -57,7 +57,7 @@ IDENTIFIER_KEYS = {
     "output_sigma": 0.05,
     "min_width": 0.02,
     "max_width": 4.0,
-    "window": 400,
+    "window": 600,
     "generations_per_sample": 1,
     "warm_generations": 50,
     "online_mutation_scale": 0.05,
