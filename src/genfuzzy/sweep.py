@@ -1,0 +1,910 @@
+"""Sweeps: one experiment over many seeds and a grid of settings, resumable, aggregated over seeds.
+
+``genfuzzy sweep experiment.toml --seeds 0:100 --set plant.mass=2.0,3.0 --workers 2 --out DIR``
+runs every combination of the ``--set`` values times every seed, each combination and seed a
+:class:`Task`, on a local process pool or a Dask cluster, and writes
+
+``DIR/tasks/<id>.json``
+    one file per finished task (its settings, seed, scenario mapping and the run's summary), written
+    atomically by the parent as the task finishes;
+``DIR/sweep.json``, ``DIR/sweep.md``, ``DIR/sweep.png``
+    per combination, over seeds: median, quartiles, min, worst of each metric, failures, throughput.
+
+Determinism: the scenario seed of a task is the ``--seeds`` value itself (not a stream spawned from
+a root seed), so task ``plant.mass=3.0,seed=7`` runs exactly what ``genfuzzy run experiment.toml
+--set plant.mass=3.0 --set seed=7`` runs, whatever the backend, the number of workers or the order
+in which tasks finish; the run spawns its own independent streams (warm start, GA, noise) from it.
+Every combination sees the same seeds, so differences between combinations are paired comparisons.
+The aggregate is computed only from the task files, read in order of task id, so it is the same
+for any number of workers and either backend, except the timing entries (see :func:`without_timing`).
+Bit for bit, that holds between processes with the same BLAS thread count: BLAS splits its sums
+by thread, so a different count moves the last bits (about 1e-15), and the online loop carries them
+on (about 1e-13 in an RMSE). Dask's nanny starts worker processes with ``OMP_NUM_THREADS``,
+``OPENBLAS_NUM_THREADS`` and ``MKL_NUM_THREADS`` = 1; each task file records these variables where it ran.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import hashlib
+import itertools
+import json
+import math
+import os
+import platform
+import re
+import signal
+import statistics
+import sys
+import threading
+import time
+import tomllib
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, CancelledError, ProcessPoolExecutor
+from concurrent.futures import wait as wait_futures
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .experiments import run_scenario, write_json
+from .scenarios import Scenario, apply_overrides, parse_override, scenario_from_mapping
+
+__all__ = [
+    "METRICS",
+    "TIMING_KEYS",
+    "Task",
+    "parse_seeds",
+    "parse_grid",
+    "expand_tasks",
+    "run_sweep",
+    "aggregate",
+    "write_aggregate",
+    "without_timing",
+    "add_arguments",
+    "run_from_args",
+]
+
+METRICS = (
+    "rmse_nominal",
+    "rmse_after_change",
+    "rmse_final",
+    "recovery_time_s",
+    "max_abs_voltage",
+    "ms_per_sample",
+)
+# Wall-clock quantities: they differ from run to run and are left out of the identity guarantee.
+TIMING_KEYS = ("ms_per_sample",)
+TASK_FORMAT = "genfuzzy-sweep-task/1"
+# Statuses that are a run's deterministic outcome; a task file with another status (an exception
+# in the task, "error") is run again by --resume. Interrupted runs are never written.
+FINISHED = ("complete", "diverged")
+POLL_S = 0.25  # how often the parent looks at the stop flag while tasks run
+
+
+@dataclass(frozen=True)
+class Task:
+    """One run of a sweep: a combination of grid settings and one seed.
+
+    Attributes
+    ----------
+    id : str
+        File-name-safe and stable: the settings and seed (``plant.mass=3.0,seed=7``) and an 8-digit
+        hash of them, so two tasks never share a file even where sanitizing made labels equal.
+    combination : str
+        The grid settings without the seed (``plant.mass=3.0``; ``base`` for an empty grid).
+    settings : dict
+        Grid key -> value of this task, in grid order.
+    seed : int
+        The scenario seed (the ``--seeds`` value itself).
+    data : dict
+        The full scenario mapping: the experiment file with the settings and ``seed`` applied.
+    scenario : Scenario
+        ``data``, validated.
+    """
+
+    id: str
+    combination: str
+    settings: dict
+    seed: int
+    data: dict
+    scenario: Scenario
+
+
+# ------------------------------------------------------------------------------ tasks, validated
+def parse_seeds(text: str) -> list[int]:
+    """``START:STOP`` (STOP excluded) or a comma list of integers >= 0."""
+    try:
+        if ":" in text:
+            a, b = text.split(":", 1)
+            seeds = list(range(int(a), int(b)))
+        else:
+            seeds = [int(s) for s in text.split(",")]
+    except ValueError:
+        raise ValueError(f"--seeds must be START:STOP or a comma list of integers, got {text!r}") from None
+    if not seeds or any(s < 0 for s in seeds):
+        raise ValueError(f"--seeds must name at least one seed >= 0, got {text!r}")
+    if len(set(seeds)) != len(seeds):
+        raise ValueError(f"--seeds must not repeat a seed, got {text!r}")
+    return seeds
+
+
+def _split_top_level(raw: str) -> list[str]:
+    """Split at commas outside brackets, braces and quotes (``[0, 1],[0, 2]`` is two values)."""
+    parts, depth, quote, start = [], 0, "", 0
+    for i, ch in enumerate(raw):
+        if quote:
+            if ch == quote and raw[i - 1] != "\\":
+                quote = ""
+        elif ch in "\"'":
+            quote = ch
+        elif ch in "[{":
+            depth += 1
+        elif ch in "]}":
+            depth -= 1
+        elif ch == "," and depth == 0:
+            parts.append(raw[start:i])
+            start = i + 1
+    parts.append(raw[start:])
+    return parts
+
+
+def parse_grid(texts) -> dict[str, list]:
+    """``--set key=v1,v2`` strings -> {dotted key: [values]}, each value parsed as ``--set`` does.
+
+    A value is TOML (``3.0``, ``"sine"``, ``[0, 1, 2]``), else a bare string; commas inside brackets
+    or quotes do not separate values. A key may appear once; ``seed`` is set by ``--seeds``.
+    """
+    grid: dict[str, list] = {}
+    for text in texts:
+        if "=" not in text:
+            raise ValueError(f"--set expects key=v1,v2,..., got {text!r}")
+        key, raw = (s.strip() for s in text.split("=", 1))
+        if key in grid:
+            raise ValueError(f"--set {key} is given twice; list all its values in one --set {key}=v1,v2")
+        if key == "seed":
+            raise ValueError("--set seed=...: give the seeds with --seeds START:STOP or --seeds 1,5,9")
+        values = []
+        for part in _split_top_level(raw):
+            if not part.strip():
+                raise ValueError(f"--set {text!r}: empty value (values are separated by commas)")
+            _, value = parse_override(f"{key}={part}")
+            if value in values:
+                raise ValueError(f"--set {key}: value {part.strip()} is given twice")
+            values.append(value)
+        grid[key] = values
+    return grid
+
+
+def _toml_value(value) -> str:
+    """A value as a TOML literal, so that ``parse_override(f"k={_toml_value(v)}")`` gives ``v`` back."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "nan"
+        if math.isinf(value):
+            return "inf" if value > 0 else "-inf"
+        return repr(value)
+    if isinstance(value, str):
+        return json.dumps(value)  # a JSON string is a TOML basic string
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{json.dumps(k)} = {_toml_value(v)}" for k, v in value.items()) + "}"
+    raise ValueError(f"cannot use {value!r} ({type(value).__name__}) as a setting value")
+
+
+def _label_value(value) -> str:
+    return value if isinstance(value, str) else _toml_value(value)
+
+
+def _sanitize(text: str, limit: int = 80) -> str:
+    return re.sub(r"[^A-Za-z0-9._=+,-]", "_", text)[:limit]
+
+
+def _json_normal(data):
+    """The mapping as it reads back from a task file (tuples become lists, dates strings)."""
+    return json.loads(json.dumps(data, default=str))
+
+
+def expand_tasks(
+    base_data: dict, seeds: list[int], grid: dict[str, list], *, name: str = "sweep"
+) -> list[Task]:
+    """Every combination of the grid values (in grid order, the last key fastest) times every seed.
+
+    Parameters
+    ----------
+    base_data : dict
+        The experiment's scenario mapping (as read from TOML).
+    seeds : list of int
+        Scenario seeds (>= 0), each used as it is (see the module docstring).
+    grid : dict
+        Dotted ``--set`` key -> list of values (:func:`parse_grid`); ``{}`` for seeds only.
+    name : str
+        Scenario name when the mapping has none.
+
+    Every task's scenario is validated here, before anything runs: a bad value raises
+    ``ValueError`` naming the task's settings and the offending key.
+    """
+    if not seeds:
+        raise ValueError("a sweep needs at least one seed")
+    if len(set(seeds)) != len(seeds):
+        raise ValueError(f"seeds must not repeat, got {seeds}")
+    for s in seeds:
+        if isinstance(s, bool) or not isinstance(s, int) or s < 0:
+            raise ValueError(f"seeds must be integers >= 0, got {s!r}")
+    for key, values in grid.items():
+        if key == "seed":
+            raise ValueError("seed is not a grid setting: give the seeds as seeds")
+        if not isinstance(values, list) or not values:
+            raise ValueError(f"grid setting {key} needs a non-empty list of values, got {values!r}")
+    keys = list(grid)
+    tasks, ids = [], set()
+    for combo in itertools.product(*(grid[k] for k in keys)):
+        settings = dict(zip(keys, combo, strict=True))
+        label = ",".join(f"{k}={_label_value(v)}" for k, v in settings.items()) or "base"
+        data_combo = apply_overrides(base_data, [f"{k}={_toml_value(v)}" for k, v in settings.items()])
+        for seed in seeds:
+            data = copy.deepcopy(data_combo)
+            data["seed"] = seed
+            text = ",".join(f"{k}={_label_value(v)}" for k, v in settings.items())
+            text = f"{text},seed={seed}" if text else f"seed={seed}"
+            digest = hashlib.sha256(
+                json.dumps(
+                    {"settings": [[k, v] for k, v in settings.items()], "seed": seed},
+                    sort_keys=True,
+                    default=str,
+                ).encode()
+            ).hexdigest()[:8]
+            task_id = f"{_sanitize(text)}-{digest}"
+            try:
+                scenario = scenario_from_mapping(data, name=name)
+            except ValueError as exc:
+                raise ValueError(f"{text}: {exc}") from None
+            if task_id in ids:
+                raise ValueError(f"two tasks share the id {task_id}; make the --set values distinct")
+            ids.add(task_id)
+            tasks.append(
+                Task(
+                    id=task_id,
+                    combination=label,
+                    settings=settings,
+                    seed=seed,
+                    data=_json_normal(data),
+                    scenario=scenario,
+                )
+            )
+    return tasks
+
+
+# ------------------------------------------------------------------------------------- task files
+def _task_path(out_dir: Path, task: Task) -> Path:
+    return out_dir / "tasks" / f"{task.id}.json"
+
+
+def _read_record(path: Path) -> dict | None:
+    """A task file's content, or None if it is missing or not a finished task file."""
+    try:
+        record = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return None
+    if not isinstance(record, dict) or record.get("format") != TASK_FORMAT:
+        return None
+    summary = record.get("summary")
+    if not isinstance(summary, dict) or "status" not in summary:
+        return None
+    return record
+
+
+def _is_finished(record: dict | None) -> bool:
+    return record is not None and record["summary"]["status"] in FINISHED
+
+
+def _record(task: Task, summary: dict, worker: dict | None) -> dict:
+    return {
+        "format": TASK_FORMAT,
+        "id": task.id,
+        "combination": task.combination,
+        "settings": _json_normal(task.settings),
+        "seed": task.seed,
+        "scenario": task.data,
+        "summary": summary,
+        "worker": worker,
+    }
+
+
+def _pending(out_dir: Path, tasks: list[Task], resume: bool) -> list[Task]:
+    """The tasks still to run; refuses a used ``tasks/`` without ``resume`` or with other settings."""
+    task_dir = out_dir / "tasks"
+    existing = sorted(task_dir.iterdir()) if task_dir.is_dir() else []
+    if existing and not resume:
+        raise ValueError(
+            f"--out {str(out_dir)!r} already holds a sweep ({len(existing)} files in tasks/): "
+            "pass --resume to continue it, or choose another --out"
+        )
+    todo = []
+    for task in tasks:
+        path = _task_path(out_dir, task)
+        record = _read_record(path)
+        if record is not None and (record.get("id") != task.id or record.get("scenario") != task.data):
+            raise ValueError(
+                f"{path} was made with other settings than this task (the experiment file "
+                "changed?): choose another --out, or delete that file to run it again"
+            )
+        if not _is_finished(record):
+            todo.append(task)
+    return todo
+
+
+# ------------------------------------------------------------------------------------ execution
+# BLAS reads these when it starts; its thread count changes the last bits of a run (see docs/sweep.md).
+BLAS_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def _run_task(task_id: str, data: dict, stop=None) -> dict:
+    """Run one task (in this process, a pool worker or a Dask worker): its summary and where it ran."""
+    scenario = scenario_from_mapping(data, name=task_id)
+    _, summary = run_scenario(scenario, None, stop=stop, figures=False)
+    worker = {"host": platform.node(), "pid": os.getpid(), **{k: os.environ.get(k) for k in BLAS_ENV}}
+    return {"summary": summary, "worker": worker}
+
+
+def _run_task_in_child(task_id: str, data: dict) -> dict:
+    """Pool worker: a SIGINT/SIGTERM stops the run cleanly (its summary says "interrupted")."""
+    reason = []
+
+    def handler(signum, frame):
+        reason.append(f"interrupted by {signal.Signals(signum).name}")
+
+    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        return _run_task(task_id, data, stop=lambda: reason[0] if reason else "")
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def _ignore_sigint() -> None:
+    # Idle pool workers must not die of the Ctrl-C meant for the parent; a running task handles it.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _outcome(fut) -> tuple[dict | None, BaseException | None]:
+    """(outcome, None), (None, exception), or (None, None) for a cancelled task."""
+    try:
+        return fut.result(), None
+    except CancelledError:  # Dask's FutureCancelledError too
+        return None, None
+    except Exception as exc:
+        return None, exc
+
+
+def _error_outcome(exc: BaseException) -> dict:
+    return {
+        "summary": {
+            "status": "error",
+            "reason": f"{type(exc).__name__}: {exc}",
+            **{key: None for key in METRICS},
+        },
+        "worker": None,
+    }
+
+
+def _drive(submit, wait_some, tasks, stop, on_done) -> None:
+    """Submit every task, hand each outcome to ``on_done`` as it arrives, cancel the rest on stop."""
+    pending = {submit(task): task for task in tasks}
+    cancelled = False
+    while pending:
+        for fut in wait_some(list(pending)):
+            task = pending.pop(fut)
+            outcome, exc = _outcome(fut)
+            if exc is not None and not stop():
+                outcome = _error_outcome(exc)
+            if outcome is not None:
+                on_done(task, outcome)
+        if stop() and not cancelled:
+            cancelled = True
+            for fut in pending:
+                fut.cancel()
+            pending = {f: t for f, t in pending.items() if not f.cancelled()}
+
+
+def _run_local(tasks, workers, stop, on_done) -> None:
+    if workers == 1:
+        for task in tasks:
+            if stop():
+                break
+            try:
+                outcome = _run_task(task.id, task.data, stop=stop)
+            except Exception as exc:  # recorded as the task's outcome; the sweep goes on
+                outcome = _error_outcome(exc)
+            on_done(task, outcome)
+        return
+    with ProcessPoolExecutor(max_workers=workers, initializer=_ignore_sigint) as pool:
+        _drive(
+            lambda t: pool.submit(_run_task_in_child, t.id, t.data),
+            lambda fs: wait_futures(fs, timeout=POLL_S, return_when=FIRST_COMPLETED).done,
+            tasks,
+            stop,
+            on_done,
+        )
+
+
+def _import_dask():
+    try:
+        from dask import distributed
+    except ImportError:
+        raise ImportError(
+            "--scheduler needs Dask's distributed scheduler: pip install 'genfuzzy[dask]' "
+            "(or 'dask[distributed]')"
+        ) from None
+    return distributed
+
+
+def _run_dask(tasks, scheduler: str, stop, on_done) -> int:
+    """Run on a Dask cluster; returns its number of worker threads. Running tasks are abandoned on stop."""
+    distributed = _import_dask()
+
+    def wait_some(fs):
+        try:
+            return distributed.wait(fs, timeout=POLL_S, return_when="FIRST_COMPLETED").done
+        except distributed.TimeoutError:
+            return set()
+
+    try:
+        client = distributed.Client(scheduler)
+    except (OSError, TimeoutError) as exc:
+        raise ValueError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+    with client:
+        threads = sum(client.nthreads().values())
+        _drive(lambda t: client.submit(_run_task, t.id, t.data, pure=False), wait_some, tasks, stop, on_done)
+        return threads
+
+
+def _check(tasks: list[Task], out_dir: Path, *, workers, scheduler, resume) -> list[Task]:
+    """Every check before a task runs; makes ``out_dir/tasks`` and returns the tasks still to run."""
+    if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= 64:
+        raise ValueError(f"workers must be an integer in [1, 64], got {workers!r}")
+    if scheduler is not None:
+        if not isinstance(scheduler, str) or not scheduler.strip():
+            raise ValueError(f"scheduler must be an address such as tcp://127.0.0.1:8786, got {scheduler!r}")
+        _import_dask()
+    ids = [t.id for t in tasks]
+    if len(set(ids)) != len(ids):
+        raise ValueError("tasks must have distinct ids (build them with expand_tasks)")
+    try:
+        (out_dir / "tasks").mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ValueError(f"--out: cannot write to {str(out_dir)!r}: {exc.strerror or exc}") from None
+    return _pending(out_dir, tasks, resume)
+
+
+def run_sweep(
+    tasks: list[Task],
+    out_dir,
+    *,
+    workers: int = 1,
+    scheduler: str | None = None,
+    resume: bool = False,
+    stop: Callable[[], str] | None = None,
+    progress: Callable[[dict, int, int], None] | None = None,
+) -> dict:
+    """Run the tasks not yet finished in ``out_dir``, then write and return the aggregate.
+
+    Parameters
+    ----------
+    tasks : list of Task
+        From :func:`expand_tasks`.
+    out_dir : path
+        ``tasks/<id>.json`` is written as each task finishes; then ``sweep.json``, ``sweep.md`` and
+        ``sweep.png`` (:func:`write_aggregate`).
+    workers : int
+        Local processes (1: in this process). Ignored with ``scheduler``.
+    scheduler : str or None
+        A Dask scheduler address (``tcp://host:port``): run there instead. Needs ``genfuzzy[dask]``
+        here and genfuzzy installed on the workers.
+    resume : bool
+        Skip tasks whose file holds a finished run; without it, a non-empty ``tasks/`` is an error.
+    stop : callable() -> str, optional
+        Polled while tasks run; a non-empty reason stops submitting, cancels what has not started
+        and lets the parent write the aggregate of what finished, marked ``"complete": false``.
+    progress : callable(record, done, total), optional
+        Called with each task file's content as it is written.
+
+    Everything is checked before any task runs (``ValueError`` naming the problem; ``ImportError``
+    if ``scheduler`` is given without Dask).
+    """
+    out_dir = Path(out_dir)
+    todo = _check(tasks, out_dir, workers=workers, scheduler=scheduler, resume=resume)
+    stop = stop or (lambda: "")
+    done_count = [len(tasks) - len(todo)]
+    ran = [0]
+
+    def on_done(task: Task, outcome: dict) -> None:
+        if outcome["summary"].get("status") == "interrupted":  # not a result: run again by --resume
+            return
+        record = _record(task, outcome["summary"], outcome["worker"])
+        write_json(_task_path(out_dir, task), record)
+        ran[0] += 1
+        done_count[0] += 1
+        if progress is not None:
+            progress(record, done_count[0], len(tasks))
+
+    started = time.perf_counter()
+    if scheduler is not None:
+        backend, size = "dask", _run_dask(todo, scheduler, stop, on_done) if todo else None
+    else:
+        backend, size = "local", workers
+        if todo:
+            _run_local(todo, workers, stop, on_done)
+    wall = time.perf_counter() - started
+    agg = aggregate(out_dir, tasks)
+    agg["run"] = {
+        "backend": backend,
+        "workers": size,
+        "scheduler": scheduler,
+        "tasks_run": ran[0],
+        "tasks_skipped": len(tasks) - len(todo),
+        "wall_seconds": wall,
+        "tasks_per_minute": 60.0 * ran[0] / wall if ran[0] and wall > 0 else None,
+    }
+    if stop():
+        agg["reason"] = stop()
+    elif not agg["complete"]:
+        agg["reason"] = "some tasks did not finish (interrupted workers?): run again with --resume"
+    write_aggregate(out_dir, agg)
+    return agg
+
+
+# ------------------------------------------------------------------------------------ aggregate
+def _statistics(values: list) -> dict:
+    """Median, quartiles, min, max and worst (max; None if any value is None) over seeds."""
+    finite = [float(v) for v in values if v is not None]
+    out = {
+        "n": len(values),
+        "missing": len(values) - len(finite),
+        "median": None,
+        "q1": None,
+        "q3": None,
+        "min": None,
+        "max": None,
+        "worst": None,
+    }
+    if finite:
+        q1, q3 = np.percentile(finite, [25, 75])
+        out.update(
+            median=statistics.median(finite),
+            q1=float(q1),
+            q3=float(q3),
+            min=min(finite),
+            max=max(finite),
+            worst=max(finite) if len(finite) == len(values) else None,
+        )
+    return out
+
+
+def aggregate(out_dir, tasks: list[Task]) -> dict:
+    """The sweep's statistics per grid combination, from the task files alone, read in id order.
+
+    Tasks without a finished file are ``pending``; a task whose run did not complete (diverged, or an
+    exception in the task) is a failure, and its metrics count as they are (None: missing, worst).
+    """
+    out_dir = Path(out_dir)
+    order = list(dict.fromkeys(t.combination for t in tasks))
+    groups: dict = {c: {"settings": None, "tasks": 0, "records": []} for c in order}
+    for task in sorted(tasks, key=lambda t: t.id):
+        group = groups[task.combination]
+        group["settings"] = _json_normal(task.settings)
+        group["tasks"] += 1
+        record = _read_record(_task_path(out_dir, task))
+        if record is not None and record.get("id") == task.id and record.get("scenario") == task.data:
+            group["records"].append(record)
+    combinations = []
+    for label in order:
+        group = groups[label]
+        records = group["records"]
+        failed = [
+            {"id": r["id"], "status": r["summary"]["status"], "reason": r["summary"].get("reason")}
+            for r in records
+            if r["summary"]["status"] != "complete"
+        ]
+        combinations.append(
+            {
+                "combination": label,
+                "settings": group["settings"],
+                "tasks": group["tasks"],
+                "finished": len(records),
+                "failures": len(failed),
+                "failed": failed,
+                "metrics": {key: _statistics([r["summary"].get(key) for r in records]) for key in METRICS},
+                "per_task": [
+                    {
+                        "id": r["id"],
+                        "seed": r["seed"],
+                        "status": r["summary"]["status"],
+                        "rmse_final": r["summary"].get("rmse_final"),
+                    }
+                    for r in records
+                ],
+            }
+        )
+    finished = sum(c["finished"] for c in combinations)
+    return {
+        "complete": finished == len(tasks),
+        "tasks": len(tasks),
+        "finished": finished,
+        "pending": len(tasks) - finished,
+        "failures": sum(c["failures"] for c in combinations),
+        "seeds": sorted({t.seed for t in tasks}),
+        "grid": {k: _json_normal(v) for k, v in _grid_of(tasks).items()},
+        "combinations": combinations,
+    }
+
+
+def _grid_of(tasks: list[Task]) -> dict:
+    grid: dict = {}
+    for task in tasks:
+        for key, value in task.settings.items():
+            values = grid.setdefault(key, [])
+            if value not in values:
+                values.append(value)
+    return grid
+
+
+def without_timing(agg: dict) -> dict:
+    """The aggregate less what depends on the wall clock (``run`` and the :data:`TIMING_KEYS`).
+
+    What remains is identical for any number of workers and either backend.
+    """
+    agg = copy.deepcopy(agg)
+    agg.pop("run", None)
+    for combo in agg.get("combinations", []):
+        for key in TIMING_KEYS:
+            combo["metrics"].pop(key, None)
+    return agg
+
+
+def _fmt(v) -> str:
+    return "-" if v is None else f"{v:.4g}"
+
+
+def _markdown(agg: dict) -> str:
+    run = agg.get("run", {})
+    lines = ["# genfuzzy sweep", ""]
+    if not agg["complete"]:
+        lines += [
+            f"**Incomplete**: {agg['finished']} of {agg['tasks']} tasks finished"
+            + (f" ({agg['reason']})" if agg.get("reason") else "")
+            + "; `--resume` continues.",
+            "",
+        ]
+    lines += [
+        f"{agg['tasks']} tasks: {len(agg['combinations'])} combination(s) x "
+        f"{len(agg['seeds'])} seed(s) "
+        f"(seeds {_seed_text(agg['seeds'])}); {agg['finished']} finished, {agg['failures']} failed "
+        "(status other than complete).",
+        "",
+    ]
+    if run:
+        tpm = run.get("tasks_per_minute")
+        lines += [
+            f"This session: {run['tasks_run']} task(s) run, {run['tasks_skipped']} already done, "
+            f"{run['wall_seconds']:.1f} s wall, "
+            + (f"{tpm:.1f} tasks/min" if tpm else "no tasks run")
+            + f" on {run['backend']}"
+            + (f" ({run['workers']} workers)" if run.get("workers") else "")
+            + ".",
+            "",
+        ]
+    lines += [
+        "Over seeds, per combination: median, interquartile range [q1, q3], min, worst (max; "
+        "`missing` when a task gave no value, e.g. never recovered, which counts as worst).",
+        "",
+        "![rmse_final per combination](sweep.png)",
+        "",
+    ]
+    for key in METRICS:
+        lines += [
+            f"## {key}",
+            "",
+            "| combination | tasks | failed | median | q1 | q3 | min | worst |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
+        for c in agg["combinations"]:
+            s = c["metrics"][key]
+            worst = _fmt(s["worst"]) if not s["missing"] else f"missing ({s['missing']}/{s['n']})"
+            lines.append(
+                f"| {c['combination']} | {c['finished']}/{c['tasks']} | {c['failures']} | "
+                f"{_fmt(s['median'])} | {_fmt(s['q1'])} | {_fmt(s['q3'])} | {_fmt(s['min'])} | "
+                f"{worst} |"
+            )
+        lines.append("")
+    failed = [f for c in agg["combinations"] for f in c["failed"]]
+    if failed:
+        lines += ["## Failed tasks", ""] + [f"- `{f['id']}`: {f['status']} ({f['reason']})" for f in failed]
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _seed_text(seeds: list[int]) -> str:
+    if len(seeds) > 2 and seeds == list(range(seeds[0], seeds[-1] + 1)):
+        return f"{seeds[0]}..{seeds[-1]}"
+    return ", ".join(map(str, seeds))
+
+
+def _figure(agg: dict, path: Path) -> Path:
+    """Box plots of rmse_final per combination over seeds, log y axis."""
+    from matplotlib.figure import Figure  # no pyplot: no global figure state
+
+    combos = agg["combinations"]
+    fig = Figure(figsize=(max(5.0, 1.1 * len(combos) + 2.0), 4.2))
+    ax = fig.subplots()
+    data, labels = [], []
+    for c in combos:
+        values = [v for v in (t["rmse_final"] for t in c["per_task"]) if v is not None and v > 0]
+        data.append(values)
+        s = c["metrics"]["rmse_final"]
+        labels.append(c["combination"] + (f"\n({s['missing']} missing)" if s["missing"] else ""))
+    if any(data):
+        ax.boxplot([d if d else [np.nan] for d in data], showfliers=False)
+        for i, values in enumerate(data, start=1):  # every seed, spread sideways so none hides another
+            ax.plot(i + np.linspace(-0.15, 0.15, len(values)), values, "o", ms=3, color="k", alpha=0.6)
+        ax.set_yscale("log")
+    else:
+        ax.text(0.5, 0.5, "no finished task with an RMSE", ha="center", va="center", transform=ax.transAxes)
+    ax.set_xticks(
+        range(1, len(combos) + 1),
+        labels,
+        rotation=30 if len(combos) > 4 else 0,
+        ha="right" if len(combos) > 4 else "center",
+        fontsize=8,
+    )
+    ax.set_ylabel("RMSE over the last period (rad)")
+    ax.set_xlabel("combination")
+    ax.set_title(f"rmse_final over {len(agg['seeds'])} seed(s) per combination")
+    ax.grid(alpha=0.3, axis="y", which="both")
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    return path
+
+
+def write_aggregate(out_dir, agg: dict) -> list[Path]:
+    """``sweep.json``, ``sweep.md`` and ``sweep.png`` from an aggregate (:func:`aggregate`)."""
+    out_dir = Path(out_dir)
+    write_json(out_dir / "sweep.json", agg)
+    md = out_dir / "sweep.md"
+    tmp = md.with_suffix(".md.tmp")
+    tmp.write_text(_markdown(agg) + "\n")
+    os.replace(tmp, md)
+    return [out_dir / "sweep.json", md, _figure(agg, out_dir / "sweep.png")]
+
+
+# ----------------------------------------------------------------------------------------- CLI
+def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """Add the ``genfuzzy sweep`` options to an argparse (sub)parser."""
+    parser.add_argument("experiment", help="scenario TOML file: the base of every task")
+    parser.add_argument(
+        "--seeds", default=None, help="START:STOP (STOP excluded) or a comma list; default: the file's seed"
+    )
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=V1,V2",
+        help="a grid setting: every combination of the values of every --set is run "
+        "for every seed (values in TOML syntax, e.g. plant.mass=2.0,3.0)",
+    )
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=min(2, os.cpu_count() or 1),
+        help="local worker processes (1: in this process); ignored with --scheduler",
+    )
+    parser.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="tcp://HOST:PORT",
+        help="run on this Dask scheduler (needs genfuzzy[dask]) instead of locally",
+    )
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue a sweep in --out: run only the tasks without a finished file",
+    )
+    parser.add_argument("--out", required=True, help="output directory")
+    return parser
+
+
+def _read_experiment(path) -> dict:
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise ValueError(f"cannot read scenario file {str(path)!r}: {exc.strerror or exc}") from None
+    try:
+        return tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise ValueError(f"scenario file {str(path)!r} is not UTF-8 text (a binary file?)") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"scenario file {str(path)!r} is not valid TOML: {exc}") from None
+
+
+def run_from_args(args: argparse.Namespace, *, print_fn=print) -> int:
+    """``genfuzzy sweep``: validate, run, print one line per finished task and the summary.
+
+    ``print_fn`` is print-like (errors go to ``file=sys.stderr``). Exit code: 0 when every task
+    finished (failed runs are results, listed in ``sweep.md``), 1 when a task raised an exception,
+    2 for a bad argument (nothing has run), 130 when stopped by SIGINT/SIGTERM.
+    """
+    try:
+        base = _read_experiment(args.experiment)
+        seeds = parse_seeds(args.seeds) if args.seeds else [base.get("seed", 0)]
+        grid = parse_grid(args.set)
+        tasks = expand_tasks(base, seeds, grid, name=Path(args.experiment).stem)
+        if not 1 <= args.workers <= 64:
+            raise ValueError(f"--workers must be in [1, 64], got {args.workers}")
+        todo = _check(
+            tasks, Path(args.out), workers=args.workers, scheduler=args.scheduler, resume=args.resume
+        )
+    except (ValueError, ImportError) as exc:
+        print_fn(f"genfuzzy sweep: error: {exc}", file=sys.stderr)
+        return 2
+
+    reason = []
+
+    def handler(signum, frame):
+        if not reason:
+            reason.append(f"interrupted by {signal.Signals(signum).name}")
+            print_fn("stopping: no new tasks; finished ones are kept (--resume continues)", file=sys.stderr)
+
+    in_main = threading.current_thread() is threading.main_thread()
+    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)} if in_main else {}
+
+    def progress(record, done, total):
+        s = record["summary"]
+        print_fn(
+            f"[{done}/{total}] {record['id']}: {s['status']}, rmse_final {_fmt(s.get('rmse_final'))}",
+            flush=True,
+        )
+
+    where = f"the Dask scheduler {args.scheduler}" if args.scheduler else f"{args.workers} local worker(s)"
+    done = len(tasks) - len(todo)
+    print_fn(
+        f"{len(tasks)} tasks ({len(tasks) // len(seeds)} combination(s) x {len(seeds)} seed(s)"
+        + (f", {done} already done" if done else "")
+        + f") on {where}",
+        flush=True,
+    )
+    try:
+        agg = run_sweep(
+            tasks,
+            args.out,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            resume=args.resume,
+            stop=lambda: reason[0] if reason else "",
+            progress=progress,
+        )
+    except (ValueError, ImportError) as exc:
+        print_fn(f"genfuzzy sweep: error: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+    run = agg["run"]
+    tpm = run["tasks_per_minute"]
+    print_fn(
+        f"{agg['finished']}/{agg['tasks']} tasks finished, {agg['failures']} failed; "
+        f"{run['wall_seconds']:.1f} s"
+        + (f", {tpm:.1f} tasks/min" if tpm else "")
+        + f"; wrote {Path(args.out) / 'sweep.md'}"
+        + ("" if agg["complete"] else f" (incomplete: {agg.get('reason')})")
+    )
+    if reason:
+        return 130
+    if any(f["status"] == "error" for c in agg["combinations"] for f in c["failed"]):
+        return 1
+    return 0 if agg["complete"] else 1
