@@ -327,6 +327,67 @@ def _cmd_paper(args) -> int:
     return 0 if data["complete"] else (130 if stop() else 1)
 
 
+def _cmd_compare(args) -> int:
+    from .experiments import run_scenario, write_json
+    from .plots import plot_overlay
+    from .report import metrics_table
+    from .scenarios import apply_overrides, compare_scenarios
+
+    try:
+        scenarios = compare_scenarios(quick=args.quick, base=apply_overrides({}, args.set))
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    if args.workers < 1 or args.workers > 64:
+        raise UsageError(f"--workers must be in [1, 64], got {args.workers}")
+    out = _prepare_out(args.out)
+    stop = _Stop().install()
+    started = time.perf_counter()
+    data = {"complete": False, "scenarios": {}}
+    results = {}
+    items = list(scenarios.items())
+    print(f"{len(items)} runs on {args.workers} worker(s) ...", flush=True)
+    if args.workers == 1:
+        for key, sc in items:
+            res, summary = run_scenario(sc, out, stop=stop, figures=False)
+            results[key] = res
+            data["scenarios"][sc.name] = summary
+            write_json(out / "summary.json", data)
+            if stop():
+                break
+    else:
+        with ProcessPoolExecutor(max_workers=args.workers) as pool:
+            futures = {key: pool.submit(_run_one_result, sc) for key, sc in items}
+            for key, fut in futures.items():
+                res, summary = fut.result()
+                results[key] = res
+                data["scenarios"][scenarios[key].name] = summary
+                write_json(out / "summary.json", data)
+    for mass in sorted({m for m, _ in scenarios}):
+        runs = {v: results[(m, v)] for (m, v) in scenarios if m == mass and (m, v) in results}
+        if runs:
+            sc = scenarios[(mass, "genfuzzy")]
+            plot_overlay(runs, out / f"compare-mass-{mass:g}kg.png",
+                         title=f"2 kg -> {mass:g} kg at t = {sc.loop.disturbances[0].time:g} s",
+                         disturbances=sc.loop.disturbances)
+    data["seconds"] = time.perf_counter() - started
+    data["complete"] = len(data["scenarios"]) == len(items) and not stop()
+    write_json(out / "summary.json", data)
+    lines = ["# genfuzzy compare: baselines through the same loop and metrics", "",
+             metrics_table(data["scenarios"]), ""]
+    for mass in sorted({m for m, _ in scenarios}):
+        lines.append(f"![mass {mass:g} kg](compare-mass-{mass:g}kg.png)")
+    (out / "report.md").write_text("\n".join(lines) + "\n")
+    _print_summary_table(data["scenarios"])
+    print(f"total {data['seconds']:.1f} s; wrote {out}/report.md")
+    return 0 if data["complete"] else 1
+
+
+def _run_one_result(scenario):
+    from .experiments import run_scenario
+
+    return run_scenario(scenario, None, figures=False)
+
+
 # ----------------------------------------------------------------------------------------- main
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="genfuzzy", description=__doc__.splitlines()[0])
@@ -365,6 +426,19 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
     sp.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     sp.set_defaults(func=_cmd_paper)
+
+    sp = sub.add_parser("compare", help="genfuzzy against PID, frozen, paper preset and exact inverse")
+    sp.add_argument("--out", required=True)
+    sp.add_argument("--quick", action="store_true")
+    sp.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
+    sp.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    sp.set_defaults(func=_cmd_compare)
+
+    from . import sweep
+
+    sp = sub.add_parser("sweep", help="seeds x --set grid, local pool or Dask, resumable")
+    sweep.add_arguments(sp)
+    sp.set_defaults(func=sweep.run_from_args)
     return p
 
 

@@ -367,11 +367,13 @@ def initial_population(
 
 
 def evaluate_genes(
-    genes: np.ndarray, Xn: np.ndarray, t: np.ndarray, config: IdentifierConfig, weights=None
+    genes: np.ndarray, Xn: np.ndarray, t: np.ndarray, config: IdentifierConfig, weights=None, prior=None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Cost (MSE, V^2) of every chromosome on normalized rows ``Xn`` with targets ``t``.
 
     ``weights`` (N,) weigh the rows (first-order consequents only; e.g. anchor rows online).
+    ``prior``: (outputs (R,), slopes (R, n) or None) the ridge pulls the consequents toward,
+    instead of each chromosome's current ones (hybrid only).
 
     Returns
     -------
@@ -382,11 +384,16 @@ def evaluate_genes(
         Samples where no rule of the chromosome fired (the fuzzy fallback was used).
     """
     c, w, y, a = config.decode(genes)
+    y_prior, a_prior = y, a
+    if prior is not None:
+        y_prior = np.broadcast_to(prior[0], y.shape)
+        if a is not None:
+            a_prior = np.broadcast_to(prior[1], a.shape)
     if config.linear:
-        y, a, cost, unfired = fit_linear(c, w, y, a, Xn, t, config.ridge, weights)
+        y, a, cost, unfired = fit_linear(c, w, y_prior, a_prior, Xn, t, config.ridge, weights)
         genes = config.encode(c, w, y, a)
     elif config.mode == "hybrid":
-        y, cost, unfired = fit_outputs(c, w, y, Xn, t, config.ridge)
+        y, cost, unfired = fit_outputs(c, w, y_prior, Xn, t, config.ridge)
         genes = fuzzy.encode(c, w, y)
     else:
         cost, unfired = fuzzy.population_cost(c, w, y, Xn, t)
@@ -449,7 +456,7 @@ class Identifier:
         return cls(config, scaling, state)
 
     def generation(self, Xn: np.ndarray, t: np.ndarray, rng: np.random.Generator, *, moved: bool,
-                   weights=None) -> int:
+                   weights=None, prior=None) -> int:
         """One GA generation on normalized data; returns unfired samples of the best chromosome.
 
         With ``moved`` (the online window moved since the last call), the survivors (the elite
@@ -461,13 +468,13 @@ class Identifier:
         children = ask(state, cfg.ga, rng)
         if moved:
             elite = np.argsort(state.cost, kind="stable")[: cfg.ga.elite]
-            cost_e, genes_e, _ = evaluate_genes(state.genes[elite], Xn, t, cfg, weights)
+            cost_e, genes_e, _ = evaluate_genes(state.genes[elite], Xn, t, cfg, weights, prior)
             cost = np.full(state.cost.shape, np.inf)
             cost[elite] = cost_e
             genes = state.genes.copy()
             genes[elite] = genes_e
             state = reevaluate(replace(state, genes=genes), cost)
-        cost_c, children, _ = evaluate_genes(children, Xn, t, cfg, weights)
+        cost_c, children, _ = evaluate_genes(children, Xn, t, cfg, weights, prior)
         self.state = tell(state, children, cost_c, cfg.ga)
         return 0
 

@@ -74,7 +74,7 @@ class ExcitationConfig:
     hold_min: float = 1.0  # s
     hold_max: float = 3.0  # s
     smoothing: float = 3.0  # rad/s
-    duration: float = 60.0  # s
+    duration: float = 120.0  # s
 
 
 def excitation_voltage(config: ExcitationConfig, dt: float, rng: np.random.Generator) -> np.ndarray:
@@ -128,6 +128,15 @@ class LoopConfig:
         least-squares fit with weight ``anchor_weight`` each (first-order consequents only): a
         leak toward the offline model in the directions closed-loop data does not excite (the
         sigma-modification of adaptive control, in data form). 0 rows: off.
+    ridge_target : {"previous", "warm"}
+        What the hybrid least squares pulls the consequents toward online: each chromosome's
+        current values (``previous``: a long memory that lets unexcited directions random-walk)
+        or the warm-start model's (``warm``: a fixed leak toward the offline model, the
+        sigma-modification of adaptive control).
+    prior_time_constant : float
+        s; with ``ridge_target = "warm"`` and a value > 0 the fixed prior becomes a slow
+        exponential average of the best chromosome's consequents with this time constant, so the
+        leak's bias after a load change fades while drift stays slow.
     online_mutation_scale : float
         Online, the GA's mutation steps are multiplied by this factor: the antecedents (centers,
         widths) then drift slowly while the consequents follow the data by least squares. Measured:
@@ -160,15 +169,17 @@ class LoopConfig:
     identifier: IdentifierConfig = field(default_factory=IdentifierConfig)
     window: int = 600
     generations_per_sample: int = 1
-    warm_generations: int = 50
+    warm_generations: int = 200
     online_mutation_scale: float = 0.05
     anchor_rows: int = 0
     anchor_weight: float = 0.1
+    ridge_target: str = "warm"
+    prior_time_constant: float = 60.0
     excitation: ExcitationConfig = field(default_factory=ExcitationConfig)
     noise_std: float = 0.0
     voltage_limit: float | None = None
     controller: str = "fuzzy"
-    pid_gains: tuple = (60.0, 30.0, 12.0)
+    pid_gains: tuple = (5.0, 20.0, 5.0)
     feedback_gains: tuple = (0.0, 0.0)
     angle_bound: float = 1e4
 
@@ -324,6 +335,10 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None) -> RunResul
         # online GA never fits a handful of rows.
         for x_row, target in zip(Xe[-config.window :], te[-config.window :], strict=True):
             window.push(x_row, target)
+        prior = None
+        if config.ridge_target == "warm" and ident.config.mode == "hybrid":
+            _, _, y0, a0 = ident.config.decode(ident.state.best_genes)
+            prior = (y0.copy(), None if a0 is None else a0.copy())
         anchor = None
         if config.anchor_rows > 0 and ident.config.linear:
             ia = np.linspace(0, te.size - 1, min(config.anchor_rows, te.size)).round().astype(np.int64)
@@ -379,8 +394,13 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None) -> RunResul
                     weights[-anchor[1].size :] = config.anchor_weight
                 if Xw.shape[0] >= min(config.window, 4 * spec.n_inputs):
                     for g in range(config.generations_per_sample):
-                        ident.generation(Xw, tw, ga_rng, moved=(g == 0), weights=weights)
+                        ident.generation(Xw, tw, ga_rng, moved=(g == 0), weights=weights, prior=prior)
                     system = ident.best_system()
+                    if prior is not None and config.prior_time_constant > 0:
+                        _, _, yb, ab = ident.config.decode(ident.state.best_genes)
+                        gain = min(1.0, dt / config.prior_time_constant)
+                        prior = (prior[0] + gain * (yb - prior[0]),
+                                 None if ab is None else prior[1] + gain * (ab - prior[1]))
                 out_cost[k] = ident.state.best_cost
             xq = regressor_rows(yr_h, u_h, i + 1, spec, dt)
             value, unfired = system.evaluate(xq[None, :], return_unfired=True)

@@ -59,12 +59,14 @@ IDENTIFIER_KEYS = {
     "max_width": 4.0,
     "window": 600,
     "generations_per_sample": 1,
-    "warm_generations": 50,
+    "warm_generations": 200,
     "online_mutation_scale": 0.05,
     "anchor_rows": 0,
     "anchor_weight": 0.1,
+    "ridge_target": "warm",
+    "prior_time_constant": 60.0,
 }
-PID_KEYS = {"kp": 60.0, "ki": 30.0, "kd": 12.0}
+PID_KEYS = {"kp": 5.0, "ki": 20.0, "kd": 5.0}  # grid-tuned at 2 kg, see README
 FEEDBACK_KEYS = {"kp": 0.0, "kd": 0.0}
 CONTROLLERS = ("fuzzy", "pid", "exact")
 
@@ -203,12 +205,19 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
     warm = _number("identifier.warm_generations",
                    ident_data.get("warm_generations", defaults["warm_generations"]),
                    low=0, high=10**6, integer=True)
+    if preset == "paper":  # the paper's pure GA: no least squares, full online mutation steps
+        defaults = {**defaults, "ridge_target": "previous", "prior_time_constant": 0.0}
     online_scale = _number("identifier.online_mutation_scale",
                            ident_data.get("online_mutation_scale",
                                           1.0 if preset == "paper" else defaults["online_mutation_scale"]),
                            low=0, high=100)
     anchor_rows = _number("identifier.anchor_rows", ident_data.get("anchor_rows", defaults["anchor_rows"]),
                           low=0, high=10**6, integer=True)
+    ridge_target = ident_data.get("ridge_target", defaults["ridge_target"])
+    if ridge_target not in ("previous", "warm"):
+        raise ValueError(f"identifier.ridge_target must be 'previous' or 'warm', got {ridge_target!r}")
+    prior_tc = _number("identifier.prior_time_constant",
+                       ident_data.get("prior_time_constant", defaults["prior_time_constant"]), low=0, high=1e7)
     anchor_weight = _number("identifier.anchor_weight",
                             ident_data.get("anchor_weight", defaults["anchor_weight"]), low=0, high=1e6)
 
@@ -276,6 +285,8 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
         online_mutation_scale=float(online_scale),
         anchor_rows=int(anchor_rows),
         anchor_weight=float(anchor_weight),
+        ridge_target=ridge_target,
+        prior_time_constant=float(prior_tc),
         excitation=excitation,
         noise_std=float(noise),
         voltage_limit=None if vlim is None else float(vlim),
@@ -371,6 +382,42 @@ def paper_scenarios(quick: bool = False, base: dict | None = None) -> dict:
         d["disturbance"] = [{"time": change, "mass": float(mass)}]
         d.setdefault("identifier", {})["generations_per_sample"] = 0
         out[f"mass-{mass}kg-frozen"] = scenario_from_mapping(d, f"mass-{mass}kg-frozen")
+    return out
+
+
+CONTROLLER_VARIANTS = {
+    "genfuzzy": {},
+    "paper-preset": {"identifier": {"preset": "paper"}},
+    "frozen": {"identifier": {"generations_per_sample": 0}},
+    "pid": {"controller": "pid"},
+    "exact-inverse": {"controller": "exact"},
+}
+
+
+def compare_scenarios(quick: bool = False, base: dict | None = None, masses=(3.0, 4.0, 1.0)) -> dict:
+    """Baselines through the same loop, scenarios and metrics: (mass, variant) -> Scenario.
+
+    Variants: genfuzzy's default, the paper's exact configuration, the frozen identifier (no
+    online learning), a PID controller tuned once at 2 kg, and the exact-model inverse (equation
+    1 with the true parameters at every sample: an upper bound for any inverse controller).
+    """
+    out = {}
+    for mass in masses:
+        for variant, extra in CONTROLLER_VARIANTS.items():
+            data = copy.deepcopy(base or {})
+            if quick:
+                data.setdefault("duration", 60.0)
+                data.setdefault("reference", {}).setdefault("period", 10.0)
+                data.setdefault("identifier", {}).setdefault("warm_generations", 30)
+            change = 20.0 if quick else 60.0
+            data["disturbance"] = [{"time": change, "mass": float(mass)}]
+            for key, value in extra.items():
+                if isinstance(value, dict):
+                    data.setdefault(key, {}).update(value)
+                else:
+                    data[key] = value
+            name = f"mass-{mass:g}kg-{variant}"
+            out[(mass, variant)] = scenario_from_mapping(data, name)
     return out
 
 
