@@ -83,7 +83,10 @@ def _cmd_plant(args) -> int:
     from .plant import ArmParams, SingleLinkArm
     from .scenarios import apply_overrides
 
-    data = apply_overrides({}, args.set)
+    try:
+        data = apply_overrides({}, args.set)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
     unknown = set(data) - {"plant"}
     if unknown:
         raise UsageError(f"plant: only plant.<field> settings are allowed, got {sorted(unknown)}")
@@ -93,6 +96,10 @@ def _cmd_plant(args) -> int:
         raise UsageError(str(exc).replace("ArmParams.", "plant.")) from None
     if not (args.dt > 0 and np.isfinite(args.dt)):
         raise UsageError(f"--dt must be a finite number > 0, got {args.dt}")
+    if args.duration is not None and not (np.isfinite(args.duration) and 0 < args.duration <= 1e7):
+        raise UsageError(f"--duration must be a finite number in (0, 1e7] s, got {args.duration}")
+    if args.voltage_limit is not None and not (np.isfinite(args.voltage_limit) and args.voltage_limit > 0):
+        raise UsageError(f"--voltage-limit must be a finite number > 0 V, got {args.voltage_limit}")
     try:
         with open(args.input, newline="") as fh:
             rows = list(csv.DictReader(fh))
@@ -108,6 +115,8 @@ def _cmd_plant(args) -> int:
         raise UsageError("--input: times must be finite, >= 0 and strictly increasing; voltages finite")
     duration = args.duration if args.duration is not None else tv[-1, 0]
     n = int(round(duration / args.dt))
+    if n < 1 or n > 2e7:
+        raise UsageError(f"--duration / --dt must give between 1 and 2e7 samples, got {n}")
     t = np.arange(n + 1) * args.dt
     idx = np.clip(np.searchsorted(tv[:, 0], t + 1e-12, side="right") - 1, 0, len(tv) - 1)
     volts = np.where(t + 1e-12 >= tv[0, 0], tv[idx, 1], 0.0)

@@ -492,13 +492,16 @@ class FuzzySystem:
                     f"got {len(centers[L])} and {len(widths[L])}"
                 )
         metadata = data.get("metadata", {})
+        names = data.get("input_names", [])
+        if not isinstance(names, list) or not all(isinstance(x, str) for x in names):
+            raise ValueError(f"'input_names' must be a list of strings, got {names!r:.80}")
         return cls(
             centers=_checked_array(centers, "centers", (R, n)),
             widths=_checked_array(widths, "widths", (R, n), positive=True),
             outputs=outputs,
             input_offset=_numbers(scaling["offset"], "input_scaling offset"),
             input_scale=_numbers(scaling["scale"], "input_scaling scale"),
-            input_names=tuple(data.get("input_names", ())),
+            input_names=tuple(names),
             output_name=data.get("output_name", "y"),
             metadata=metadata,
         )
@@ -519,8 +522,11 @@ class FuzzySystem:
     @classmethod
     def load(cls, path: str | PathLike) -> FuzzySystem:
         """Read a rule table written by :meth:`save`; ValueError on a corrupted or invalid file."""
-        with open(path, encoding="utf-8") as fh:
-            text = fh.read()
+        try:
+            with open(path, encoding="utf-8") as fh:
+                text = fh.read()
+        except UnicodeDecodeError:
+            raise ValueError(f"{path}: not a fuzzy-system JSON file (not UTF-8 text; a binary file?)") from None
         try:
             data = json.loads(text)
         except json.JSONDecodeError as exc:

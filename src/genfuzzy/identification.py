@@ -243,8 +243,15 @@ class IdentifierConfig:
     max_width: float = 4.0
 
     def __post_init__(self):
-        if isinstance(self.n_rules, bool) or not isinstance(self.n_rules, int) or not 1 <= self.n_rules <= 2000:
-            raise ValueError(f"identifier.rules must be an integer in [1, 2000], got {self.n_rules!r}")
+        if isinstance(self.n_rules, bool) or not isinstance(self.n_rules, int) or not 1 <= self.n_rules <= 1000:
+            raise ValueError(f"identifier.rules must be an integer in [1, 1000], got {self.n_rules!r}")
+        if (self.consequent == "linear" or self.mode == "hybrid") and self.n_rules * (
+            self.regressor.n_inputs + 1 if self.consequent == "linear" else 1
+        ) > 500:
+            raise ValueError(
+                f"identifier.rules must be at most {500 // (self.regressor.n_inputs + 1)} with linear consequents "
+                f"(at most 500 least-squares unknowns per chromosome), got {self.n_rules}"
+            )
         if self.mode not in ("ga", "hybrid"):
             raise ValueError(f"identifier.mode must be 'ga' or 'hybrid', got {self.mode!r}")
         if self.consequent not in ("constant", "linear"):

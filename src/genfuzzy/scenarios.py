@@ -69,6 +69,18 @@ IDENTIFIER_KEYS = {
 PID_KEYS = {"kp": 5.0, "ki": 20.0, "kd": 5.0}  # grid-tuned at 2 kg, see README
 FEEDBACK_KEYS = {"kp": 0.0, "kd": 0.0}
 CONTROLLERS = ("fuzzy", "pid", "exact")
+#: Largest value accepted for any plant parameter (SI units): beyond it nothing physical is left.
+PLANT_MAX = 1e6
+GA_LIMITS = {  # key: (low, high, integer)
+    "population": (2, 10000, True),
+    "elite": (1, 9999, True),
+    "tournament_size": (1, 10000, True),
+    "alpha_low": (-10.0, 10.0, False),
+    "alpha_high": (-10.0, 10.0, False),
+    "mutation_rate": (0.0, 1.0, False),
+    "mutation_scale": (0.0, 1000.0, False),
+}
+NAME_CHARS = set("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789._@+=,-")
 
 
 @dataclass(frozen=True)
@@ -91,8 +103,13 @@ def _number(key: str, value, *, low=None, high=None, low_open=False, integer=Fal
     if isinstance(value, bool) or not isinstance(value, ok_type):
         kind = "an integer" if integer else "a number"
         raise ValueError(f"{key} must be {kind}, got {value!r}")
-    if not math.isfinite(value):
-        raise ValueError(f"{key} must be finite, got {value!r}")
+    try:
+        finite = math.isfinite(value)
+    except OverflowError:  # an integer beyond float range (valid TOML)
+        finite = False
+    if not finite:
+        raise ValueError(f"{key} must be a finite number" + (f" <= {high}" if high is not None else "")
+                         + f", got {value!r:.40}")
     if low is not None and (value < low or (low_open and value == low)):
         bound = f"> {low}" if low_open else f">= {low}"
         raise ValueError(f"{key} must be {bound}" + (f" and <= {high}" if high is not None else "")
@@ -117,7 +134,7 @@ def _plant(data: dict, key: str, base: ArmParams | None = None) -> ArmParams:
     names = [f.name for f in fields(ArmParams)]
     _check_keys(key, data, names)
     for name, value in data.items():
-        _number(f"{key}.{name}", value)
+        _number(f"{key}.{name}", value, high=PLANT_MAX)
     try:
         return replace(base or ArmParams(), **data)
     except ValueError as exc:
@@ -144,12 +161,20 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
         if not isinstance(top["name"], str) or not top["name"].strip():
             raise ValueError(f"name must be a non-empty string, got {top['name']!r}")
         name = top["name"]
+    if not name or name.startswith(".") or not set(name) <= NAME_CHARS:
+        raise ValueError(f"name must be a file-name-safe string of letters, digits and ._@+=,- not starting "
+                         f"with '.', got {name!r}")
 
     plant = _plant(data.get("plant", {}), "plant")
 
     ref_data = data.get("reference", {})
     ref_names = [f.name for f in fields(ReferenceConfig) if not f.name.startswith("_")]
     _check_keys("reference", ref_data, ref_names)
+    if "csv_path" in ref_data and not isinstance(ref_data["csv_path"], str):
+        raise ValueError(f"reference.csv_path must be a file path (a string), got {ref_data['csv_path']!r}")
+    for key, high in (("bandwidth", 1e3), ("amplitude", 100.0), ("period", 1e6), ("step_time", 1e6)):
+        if key in ref_data:
+            _number(f"reference.{key}", ref_data[key], low=0, low_open=True, high=high)
     try:
         reference = ReferenceConfig(**ref_data)
     except TypeError as exc:
@@ -164,6 +189,9 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
     ga_data = data.get("ga", {})
     if not isinstance(ga_data, dict):
         raise ValueError("ga must be a table of settings")
+    for key, (low, high, integer) in GA_LIMITS.items():
+        if key in ga_data:
+            _number(f"ga.{key}", ga_data[key], low=low, high=high, integer=integer)
     try:
         ga = GAConfig.from_mapping({"preset": ga_data.get("preset", preset), **{
             k: v for k, v in ga_data.items() if k != "preset"}})
@@ -188,7 +216,11 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
                 "output_sigma", "min_width", "max_width"):
         if key in ident_data:
             ident_kwargs[key] = ident_data[key]
+    for key in ("ridge", "init_width", "center_sigma", "width_sigma", "output_sigma", "min_width", "max_width"):
+        if key in ident_data:
+            _number(f"identifier.{key}", ident_data[key], low=0, high=1e6)
     if "rules" in ident_data:
+        _number("identifier.rules", ident_data["rules"], low=1, high=1000, integer=True)
         ident_kwargs["n_rules"] = ident_data["rules"]
     identifier = replace(base_ident, regressor=regressor, ga=ga, **ident_kwargs)
     defaults = IDENTIFIER_KEYS
@@ -229,6 +261,12 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
     excitation = replace(ExcitationConfig(), **ex_data)
     if excitation.hold_min > excitation.hold_max:
         raise ValueError("excitation.hold_min must not exceed excitation.hold_max")
+    if excitation.hold_min < dt:
+        raise ValueError(f"excitation.hold_min must be at least one sample (dt = {dt} s), got {excitation.hold_min}")
+    min_ex = (regressor.max_lag + 4 * identifier.n_rules + 10) * dt
+    if excitation.duration < min_ex:
+        raise ValueError(f"excitation.duration must be at least {min_ex:g} s (enough rows for "
+                         f"{identifier.n_rules} rules at dt = {dt}), got {excitation.duration}")
 
     pid_data = data.get("pid", {})
     _check_keys("pid", pid_data, PID_KEYS)
@@ -264,9 +302,24 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
         disturbances.append(Disturbance(time=float(t), changes=changes))
     # Changes accumulate: check every intermediate parameter set.
     params = plant
+    param_sets = [("plant", plant)]
     for i, d in enumerate(sorted(disturbances, key=lambda d: d.time)):
         params = _plant(d.changes, f"disturbance[{i}]", base=params)
+        param_sets.append((f"disturbance[{i}]", params))
 
+    if reference.step_time is not None and reference.step_time < dt:
+        raise ValueError(f"reference.step_time must be at least dt = {dt} s, got {reference.step_time}")
+    if dt > reference.period / 4:
+        raise ValueError(f"dt must be at most reference.period / 4 = {reference.period / 4:g} s, got {dt}")
+    # Explicit RK4 on the armature: the electrical time constant La/Ra must span a few substeps.
+    from .plant import DEFAULT_SUBSTEPS
+
+    for label, params_i in param_sets:
+        tau = params_i.inductance / params_i.resistance
+        if tau < dt / DEFAULT_SUBSTEPS / 2.5:
+            raise ValueError(f"{label}.inductance / {label}.resistance (the armature time constant, "
+                             f"{tau:.3g} s) must be at least {dt / DEFAULT_SUBSTEPS / 2.5:.3g} s at dt = {dt} s "
+                             f"for the integrator to be stable")
     if duration < reference.period:
         raise ValueError(
             f"duration ({duration} s) must be at least one reference period (reference.period = "
