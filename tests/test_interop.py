@@ -268,3 +268,27 @@ def test_from_fll_rejects_what_it_cannot_represent():
         a, b, c = (float(v) for v in lines[i].split()[-3:])
         lines[i] = f"  term: r1_1 Triangle {a} {b} {c + 1.0}"
         from_fll("\n".join(lines))
+
+
+def test_first_order_system_exports_linear_terms_that_fuzzylite_reproduces():
+    fl = pytest.importorskip("fuzzylite")
+    from genfuzzy.interop import from_fll, to_fll
+    from genfuzzy.tsk import LinearFuzzySystem
+
+    rng = np.random.default_rng(11)
+    R, n = 5, 3
+    system = LinearFuzzySystem(
+        centers=rng.uniform(0, 1, (R, n)), widths=rng.uniform(1.0, 2.0, (R, n)), outputs=rng.normal(0, 5, R),
+        slopes=rng.normal(0, 3, (R, n)), input_offset=rng.normal(0, 1, n), input_scale=rng.uniform(0.5, 2, n),
+    )
+    X = system.input_offset + system.input_scale * rng.uniform(0.2, 0.8, (50, n))
+    ours = system(X)
+    text = to_fll(system)
+    assert "Linear" in text
+    engine = fl.FllImporter().from_string(text)
+    engine.input_values = X
+    engine.process()
+    np.testing.assert_allclose(engine.output_values[:, 0], ours, rtol=1e-9, atol=1e-9)
+    back = from_fll(text)
+    assert isinstance(back, LinearFuzzySystem)
+    np.testing.assert_allclose(back(X), ours, rtol=1e-12, atol=1e-10)

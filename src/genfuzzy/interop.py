@@ -216,7 +216,18 @@ def to_fll(system: FuzzySystem, name: str = "genfuzzy") -> str:
         "  default: nan",
         "  lock-previous: false",
     ]
-    lines += [f"  term: y{rule + 1} Constant {_number(outputs[rule])}" for rule in range(n_rules)]
+    slopes = getattr(system, "slopes", None)
+    if slopes is None:
+        lines += [f"  term: y{rule + 1} Constant {_number(outputs[rule])}" for rule in range(n_rules)]
+    else:
+        # First-order rules (genfuzzy.tsk): y_L + a_L . ((x - offset)/scale - c_L) is the FLL
+        # Linear term sum_i k_i x_i + k0 with k_i = a_Li / scale_i, k0 = y_L - a_L . (offset/scale + c_L).
+        slopes = np.asarray(slopes, dtype=float)
+        coef = slopes / scale[None, :]
+        const = outputs - np.sum(slopes * (offset[None, :] / scale[None, :] + centers), axis=1)
+        for rule in range(n_rules):
+            numbers = " ".join(_number(v) for v in (*coef[rule], const[rule]))
+            lines.append(f"  term: y{rule + 1} Linear {numbers}")
     lines += [
         "RuleBlock: rules",
         "  enabled: true",
@@ -332,6 +343,9 @@ def from_fll(text: str) -> FuzzySystem:
                     raise ValueError(f"{where}: term needs a name, a type and parameters, got {value!r}")
                 term_name, kind, *numbers = parts
                 expected = {"InputVariable": ("Triangle", 3), "OutputVariable": ("Constant", 1)}[component]
+                if component == "OutputVariable" and kind == "Linear":
+                    expected = ("Linear", len(numbers))
+                    variable["linear"] = True
                 if kind != expected[0] or len(numbers) != expected[1]:
                     raise ValueError(
                         f"{where}: term {term_name!r} must be {expected[0]} with {expected[1]} "
@@ -383,6 +397,23 @@ def from_fll(text: str) -> FuzzySystem:
             centers[rule, i] = (b - offset[i]) / scale[i]
             widths[rule, i] = (c - a) / scale[i]
         outputs[rule] = output["terms"][out_term][0]
+    if output.get("linear"):
+        from .tsk import LinearFuzzySystem
+
+        slopes = np.empty((n_rules, n_inputs))
+        for rule, (_, _, out_term) in enumerate(rules):
+            k = output["terms"][out_term]
+            if len(k) != n_inputs + 1:
+                raise ValueError(f"FLL Linear term {out_term!r} needs {n_inputs + 1} numbers, got {len(k)}")
+            slopes[rule] = np.asarray(k[:n_inputs]) * scale
+            outputs[rule] = k[n_inputs] + np.sum(slopes[rule] * (offset / scale + centers[rule]))
+        return LinearFuzzySystem(
+            centers=centers, widths=widths, outputs=outputs, slopes=slopes, input_offset=offset,
+            input_scale=scale,
+            input_names=tuple(variable["description"] or variable["name"] for variable in inputs),
+            output_name=output["description"] or output["name"],
+            metadata={"source": "fll", "engine": engine_name},
+        )
     return FuzzySystem(
         centers=centers,
         widths=widths,
