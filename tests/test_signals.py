@@ -122,8 +122,9 @@ def test_paper_interrupted_leaves_readable_summary(tmp_path):
     "summary.json does not list them, and the process goes on for the rest of the run"))
 def test_paper_terminated_during_control_runs_records_what_it_wrote(tmp_path):
     out = tmp_path / "out"
-    args = ["paper", "--quick", "--generations", "5", "--set", "duration=30", "--workers", "2",
-            "--out", str(out)]
+    short = ["duration=22", "identifier.warm_generations=2", "identifier.window=30", "excitation.duration=5"]
+    args = ["paper", "--quick", "--generations", "5", "--workers", "2", "--out", str(out)]
+    args += [a for setting in short for a in ("--set", setting)]
     proc = _start(args, tmp_path)
     _wait_until_working(proc, out, settle=1.0, text=(tmp_path / "stdout.txt", "control runs on"))
     proc.send_signal(signal.SIGTERM)
