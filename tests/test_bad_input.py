@@ -11,8 +11,10 @@ Three tables of cases, then a property-based fuzz of the scenario loader:
   setting, and create no output;
 * corrupted rule tables for :meth:`genfuzzy.fuzzy.FuzzySystem.load`.
 
-Cases marked ``xfail(strict=True)`` are bugs in ``src/`` (the reason says what happens now); when
-one is fixed its test passes, strict xfail turns that into a failure, and the mark comes off.
+Cases carrying a ``found_bug`` mark were bugs in ``src/`` when this suite was written (the reason
+says what happened then: a traceback, a hang, a wrong message, a file outside ``--out``); all of
+them are fixed and the cases now pass like the others. The marks stay as the record of what the
+suite found.
 """
 
 from __future__ import annotations
@@ -69,7 +71,8 @@ HUGE_INT = 10**400  # valid TOML (tomllib reads any integer), beyond float range
 
 
 def _xfail(reason: str):
-    return pytest.mark.xfail(strict=True, reason=reason)
+    """Record a bug this case found (fixed since); the case must pass."""
+    return pytest.mark.found_bug(reason=reason)
 
 
 def _set(mapping: dict, path: str, value) -> dict:
