@@ -115,11 +115,6 @@ def test_paper_interrupted_leaves_readable_summary(tmp_path):
         assert scenario["status"] in ("complete", "interrupted"), name
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "cli._cmd_paper with workers > 1: after the signal the loop breaks, but leaving the "
-    "ProcessPoolExecutor block waits for every queued scenario, which the workers run in full (their "
-    "fresh _Stop never saw the signal) and whose results are then dropped: their CSV files are on disk, "
-    "summary.json does not list them, and the process goes on for the rest of the run"))
 def test_paper_terminated_during_control_runs_records_what_it_wrote(tmp_path):
     out = tmp_path / "out"
     short = ["duration=22", "identifier.warm_generations=2", "identifier.window=30", "excitation.duration=5"]

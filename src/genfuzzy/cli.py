@@ -30,13 +30,20 @@ class _Stop:
 
     def __init__(self):
         self.reason = ""
+        self.signum = 0
 
     def __call__(self):
         return self.reason
 
+    @property
+    def exit_code(self) -> int:
+        """128 + the signal number (130 for SIGINT, 143 for SIGTERM), the shell's convention."""
+        return 128 + (self.signum or signal.SIGINT)
+
     def install(self):
         def handler(signum, frame):
             self.reason = f"interrupted by {signal.Signals(signum).name}"
+            self.signum = signum
 
         signal.signal(signal.SIGINT, handler)
         signal.signal(signal.SIGTERM, handler)
@@ -203,10 +210,22 @@ def _cmd_identify(args) -> int:
           f"train NRMSE {s['train_nrmse']:.4f}, validation NRMSE {s['validation_nrmse']:.4f} "
           f"(RMSE {s['validation_rmse']:.3f} V), {s['seconds']:.1f} s")
     print(f"wrote {out}" + ("" if summary["complete"] else f" (incomplete: {stop()})"))
-    return 0 if summary["complete"] else 130
+    return 0 if summary["complete"] else stop.exit_code
 
 
 # ----------------------------------------------------------------------------------- run, paper
+def _stop_pool(pool, futures) -> None:
+    """On a signal: cancel the queued runs and interrupt the running ones (they return partial
+    results, marked interrupted, which are kept)."""
+    for fut in futures:
+        fut.cancel()
+    for proc in list(getattr(pool, "_processes", {}).values()):
+        try:
+            os.kill(proc.pid, signal.SIGINT)
+        except (OSError, AttributeError):
+            pass
+
+
 def _run_one(payload):
     """Worker: run one scenario and write its files (top-level for process pools)."""
     scenario, out_dir = payload
@@ -254,7 +273,7 @@ def _cmd_run(args) -> int:
     write_run_report(out, data, title=f"genfuzzy run: {scenario.name}")
     _print_summary_table(data["scenarios"])
     print(f"wrote {out}" + ("" if complete else f" (incomplete: {result.reason})"))
-    return 0 if complete else (130 if result.status == "interrupted" else 1)
+    return 0 if complete else (stop.exit_code if result.status == "interrupted" else 1)
 
 
 def _cmd_paper(args) -> int:
@@ -312,18 +331,22 @@ def _cmd_paper(args) -> int:
         else:
             with ProcessPoolExecutor(max_workers=args.workers) as pool:
                 futures = [pool.submit(_run_one, (sc, out)) for _, sc in tasks]
+                stopped = False
                 for fut in futures:
+                    if stop() and not stopped:
+                        stopped = True
+                        _stop_pool(pool, futures)
+                    if fut.cancelled():
+                        continue
                     try:
                         key, summary = fut.result()
                     except Exception as exc:  # a worker killed by the signal
                         if stop():
-                            break
+                            continue
                         raise exc
                     data["scenarios"][key] = summary
                     write_json(out / "summary.json", data)
                     print(f"  {key}: rmse_final {summary['rmse_final']}", flush=True)
-                    if stop():
-                        break
     data["seconds"] = time.perf_counter() - started
     data["complete"] = (not stop()) and len(data["scenarios"]) == len(tasks) and all(
         s["status"] == "complete" for s in data["scenarios"].values())
@@ -333,7 +356,7 @@ def _cmd_paper(args) -> int:
     write_paper_report(out, data, scenarios, seeds)
     _print_summary_table(data["scenarios"])
     print(f"total {data['seconds']:.1f} s; wrote {out}/report.md")
-    return 0 if data["complete"] else (130 if stop() else 1)
+    return 0 if data["complete"] else (stop.exit_code if stop() else 1)
 
 
 def _cmd_compare(args) -> int:

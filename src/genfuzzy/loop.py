@@ -225,7 +225,8 @@ class RunResult:
         return 1e3 * self.loop_seconds / max(self.n, 1)
 
 
-def warm_start(config: LoopConfig, rng: np.random.Generator, scaling_rows: np.ndarray | None = None):
+def warm_start(config: LoopConfig, rng: np.random.Generator, scaling_rows: np.ndarray | None = None,
+               stop=None):
     """Offline identification on excitation data: the identifier the online loop starts from.
 
     Returns the :class:`Identifier` (whole population), a dict describing the warm start, and
@@ -242,10 +243,11 @@ def warm_start(config: LoopConfig, rng: np.random.Generator, scaling_rows: np.nd
     rows = X if scaling_rows is None else np.concatenate([X, scaling_rows])
     scaling = fit_scaling(rows)
     if config.warm_generations > 0:
-        result = identify(X, t, ident_cfg, id_rng, config.warm_generations, scaling=scaling, snapshot_at=())
+        result = identify(X, t, ident_cfg, id_rng, config.warm_generations, scaling=scaling, snapshot_at=(),
+                          callback=None if stop is None else (lambda g, cost: bool(stop())))
         ident = Identifier(ident_cfg, scaling, result.state)
         info = {
-            "generations": config.warm_generations,
+            "generations": len(result.best_cost) - 1,
             "best_cost": float(result.best_cost[-1]),
             "rmse": float(math.sqrt(result.best_cost[-1])),
             "target_std": float(np.std(t)),
@@ -329,7 +331,7 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None) -> RunResul
         ref_rows = regressor_rows(yr_h, u_h, kq, spec, dt)
         if spec.u_lags:  # the u columns of these rows are not known ahead: scale them from data
             ref_rows = None
-        ident, warm_info, (Xe, te) = warm_start(config, warm_rng, scaling_rows=ref_rows)
+        ident, warm_info, (Xe, te) = warm_start(config, warm_rng, scaling_rows=ref_rows, stop=stop)
         window = _Window(config.window, spec.n_inputs)
         # The window starts full of the warm-start data and slides into closed-loop data, so the
         # online GA never fits a handful of rows.
