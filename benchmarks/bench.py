@@ -61,7 +61,9 @@ from genfuzzy.loop import run_online  # noqa: E402
 from genfuzzy.scenarios import scenario_from_mapping  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
-DEFAULT_PEERS = Path("/work/shared/peers/bench_peers.py")
+# ../shared/peers beside the repository (as in CI and the developers' checkouts), else /work/shared.
+_BESIDE = Path(__file__).resolve().parents[2] / "shared" / "peers" / "bench_peers.py"
+DEFAULT_PEERS = _BESIDE if _BESIDE.is_file() else Path("/work/shared/peers/bench_peers.py")
 W_MIN = 1e-3  # widths clipped as the peers do: effective width max(w, 1e-3)
 REL_TOL = 1e-12  # genfuzzy's cost against the peers' mse_population
 ONLINE_GENERATIONS = (0, 1, 2, 4, 8)  # per sample; 0 = identifier frozen (loop overhead)

@@ -37,8 +37,12 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", default="0:5")
     ap.add_argument("--generations", type=int, default=1800)
-    ap.add_argument("--hybrid-generations", type=int, default=200,
-                    help="generations for the (slower per generation) hybrid runs")
+    ap.add_argument(
+        "--hybrid-generations",
+        type=int,
+        default=200,
+        help="generations for the (slower per generation) hybrid runs",
+    )
     ap.add_argument("--only", default=None, help="comma list of configurations")
     ap.add_argument("--out", default="study-ident.json")
     args = ap.parse_args(argv)
@@ -56,8 +60,11 @@ def main(argv=None):
             s = exp["summary"]
             s["best_cost_history"] = exp["result"].best_cost.tolist()
             rows[name].append(s)
-            print(f"{name} seed {seed}: {gens} generations, validation NRMSE {s['validation_nrmse']:.4f}, "
-                  f"train NRMSE {s['train_nrmse']:.4f}, {time.perf_counter() - t0:.1f} s", flush=True)
+            print(
+                f"{name} seed {seed}: {gens} generations, validation NRMSE {s['validation_nrmse']:.4f}, "
+                f"train NRMSE {s['train_nrmse']:.4f}, {time.perf_counter() - t0:.1f} s",
+                flush=True,
+            )
     out = {"seeds": seeds, "generations": args.generations, "results": {}, "table": {}}
     for name, runs in rows.items():
         v = [r["validation_nrmse"] for r in runs]
@@ -80,8 +87,9 @@ def main(argv=None):
                 hit = np.flatnonzero(hist <= target)
                 reach.append(int(hit[0]) if hit.size else None)
             out["table"][name]["generations_to_paper_final_cost"] = reach
-    out["results"] = {k: [{kk: vv for kk, vv in r.items() if kk != "best_cost_history"} for r in v]
-                      for k, v in rows.items()}
+    out["results"] = {
+        k: [{kk: vv for kk, vv in r.items() if kk != "best_cost_history"} for r in v] for k, v in rows.items()
+    }
     with open(args.out, "w") as fh:
         json.dump(out, fh, indent=2)
     print(json.dumps(out["table"], indent=2))

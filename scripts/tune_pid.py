@@ -6,14 +6,30 @@ Minimizes the tracking RMSE (plant output against the reference model, after the
 60 s nominal run over Kp in {5..80} V/rad, Ki in {0..20} V/(rad s), Kd in {0..10} V s/rad; runs
 that diverge are dropped. Prints the eight best.
 """
-import itertools, numpy as np
-from genfuzzy.scenarios import scenario_from_mapping
+
+import itertools
+
+import numpy as np
+
 from genfuzzy.loop import run_online
-best=[]
-for kp,ki,kd in itertools.product([5,10,20,40,80],[0,2,5,10,20],[0,1,2,5,10]):
-    sc=scenario_from_mapping({"duration":60.0,"controller":"pid","pid":{"kp":float(kp),"ki":float(ki),"kd":float(kd)},"angle_bound":100.0},"p")
-    r=run_online(sc.loop,0)
-    if r.status!="complete": continue
-    e=np.sqrt(np.mean((r.theta[400:]-r.yr[400:])**2))
-    best.append((e,kp,ki,kd))
-best.sort(); print(best[:8])
+from genfuzzy.scenarios import scenario_from_mapping
+
+
+def main() -> None:
+    best = []
+    for kp, ki, kd in itertools.product([5, 10, 20, 40, 80], [0, 2, 5, 10, 20], [0, 1, 2, 5, 10]):
+        pid = {"kp": float(kp), "ki": float(ki), "kd": float(kd)}
+        sc = scenario_from_mapping(
+            {"duration": 60.0, "controller": "pid", "pid": pid, "angle_bound": 100.0}, "p"
+        )
+        r = run_online(sc.loop, 0)
+        if r.status != "complete":
+            continue
+        best.append((float(np.sqrt(np.mean((r.theta[400:] - r.yr[400:]) ** 2))), kp, ki, kd))
+    best.sort()
+    for rmse, kp, ki, kd in best[:8]:
+        print(f"Kp {kp:5.1f}  Ki {ki:5.1f}  Kd {kd:5.1f}  RMSE {rmse:.4f} rad")
+
+
+if __name__ == "__main__":
+    main()

@@ -132,9 +132,13 @@ WRONG_TYPES = [
     _case("reference.order-float", _tiny(reference={"order": 3.0}), r"reference\.order"),
     _case("reference.shape-list", _tiny(reference={"shape": ["square"]}), r"reference\.shape"),
     _case("reference.seed-bool", _tiny(reference={"shape": "steps", "seed": True}), r"reference\.seed"),
-    _case("reference.csv_path-int", _tiny(reference={"shape": "csv", "csv_path": 3}), r"reference\.csv_path",
-          reason="the message is numpy's two-line TypeError text ('reference: fname must be a string, a "
-                 "filehandle, ...\\nor an iterator of strings...'), which does not name reference.csv_path"),
+    _case(
+        "reference.csv_path-int",
+        _tiny(reference={"shape": "csv", "csv_path": 3}),
+        r"reference\.csv_path",
+        reason="the message is numpy's two-line TypeError text ('reference: fname must be a string, a "
+        "filehandle, ...\\nor an iterator of strings...'), which does not name reference.csv_path",
+    ),
     _case("identifier-list", _tiny(identifier=[10]), r"\bidentifier\b"),
     _case("identifier.rules-bool", _tiny(identifier={"rules": True}), r"identifier\.rules"),
     _case("identifier.rules-float", _tiny(identifier={"rules": 10.0}), r"identifier\.rules"),
@@ -178,74 +182,141 @@ MISSING = [
     _case("disturbance-without-time", _tiny(disturbance=[{"mass": 3.0}]), r"disturbance\[0\]\.time"),
     _case("disturbance-changes-nothing", _tiny(disturbance=[{"time": 2.0}]), r"disturbance\[0\]"),
     _case("csv-reference-without-path", _tiny(reference={"shape": "csv"}), r"reference\.csv_path"),
-    _case("csv-reference-missing-file", _tiny(reference={"shape": "csv", "csv_path": "/nonexistent/r.csv"}),
-          r"reference\.csv_path"),
+    _case(
+        "csv-reference-missing-file",
+        _tiny(reference={"shape": "csv", "csv_path": "/nonexistent/r.csv"}),
+        r"reference\.csv_path",
+    ),
 ]
 
 INCONSISTENT = [
     _case("window-shorter-than-lags", _tiny(identifier={"window": 3}), r"identifier\.window"),
-    _case("window-shorter-than-paper-lags", _tiny(identifier={"preset": "paper", "window": 10}),
-          r"identifier\.window"),
+    _case(
+        "window-shorter-than-paper-lags",
+        _tiny(identifier={"preset": "paper", "window": 10}),
+        r"identifier\.window",
+    ),
     _case("ga.elite-equals-population", _tiny(ga={"population": 10, "elite": 10}), r"\bga\b.*\belite\b"),
     _case("ga.elite-above-population", _tiny(ga={"population": 10, "elite": 20}), r"\bga\b.*\belite\b"),
     _case("ga.elite-above-default-population", _tiny(ga={"elite": 50}), r"\bga\b.*\belite\b"),
-    _case("ga.alpha_low-above-alpha_high", _tiny(ga={"alpha_low": 1.0, "alpha_high": 0.5}),
-          r"\bga\b.*\balpha_low\b"),
-    _case("disturbance-at-end", _tiny(disturbance=[{"time": 4.0, "mass": 3.0}]),
-          r"disturbance\[0\]\.time"),
-    _case("disturbance-after-end", _tiny(disturbance=[{"time": 9.0, "mass": 3.0}]),
-          r"disturbance\[0\]\.time"),
-    _case("second-disturbance-after-end",
-          _tiny(disturbance=[{"time": 1.0, "mass": 3.0}, {"time": 5.0, "mass": 1.0}]),
-          r"disturbance\[1\]\.time"),
+    _case(
+        "ga.alpha_low-above-alpha_high",
+        _tiny(ga={"alpha_low": 1.0, "alpha_high": 0.5}),
+        r"\bga\b.*\balpha_low\b",
+    ),
+    _case("disturbance-at-end", _tiny(disturbance=[{"time": 4.0, "mass": 3.0}]), r"disturbance\[0\]\.time"),
+    _case(
+        "disturbance-after-end", _tiny(disturbance=[{"time": 9.0, "mass": 3.0}]), r"disturbance\[0\]\.time"
+    ),
+    _case(
+        "second-disturbance-after-end",
+        _tiny(disturbance=[{"time": 1.0, "mass": 3.0}, {"time": 5.0, "mass": 1.0}]),
+        r"disturbance\[1\]\.time",
+    ),
     _case("duration-shorter-than-period", _tiny(reference={"period": 10.0}), r"reference\.period"),
-    _case("excitation.hold_min-above-hold_max", _tiny(excitation={"hold_min": 3.0, "hold_max": 1.0}),
-          r"excitation\.hold_min"),
-    _case("identifier.min_width-above-max_width", _tiny(identifier={"min_width": 2.0, "max_width": 1.0}),
-          r"identifier\.min_width"),
-    _case("linear-consequent-in-ga-mode", _tiny(identifier={"mode": "ga", "consequent": "linear"}),
-          r"identifier\.consequent"),
+    _case(
+        "excitation.hold_min-above-hold_max",
+        _tiny(excitation={"hold_min": 3.0, "hold_max": 1.0}),
+        r"excitation\.hold_min",
+    ),
+    _case(
+        "identifier.min_width-above-max_width",
+        _tiny(identifier={"min_width": 2.0, "max_width": 1.0}),
+        r"identifier\.min_width",
+    ),
+    _case(
+        "linear-consequent-in-ga-mode",
+        _tiny(identifier={"mode": "ga", "consequent": "linear"}),
+        r"identifier\.consequent",
+    ),
     _case("differences-need-consecutive-lags", _tiny(identifier={"y_lags": [0, 2]}), r"identifier\.y_lags"),
-    _case("u_lag-1-is-the-target", _tiny(identifier={"coordinates": "lags", "u_lags": [1]}),
-          r"identifier\.u_lags"),
+    _case(
+        "u_lag-1-is-the-target",
+        _tiny(identifier={"coordinates": "lags", "u_lags": [1]}),
+        r"identifier\.u_lags",
+    ),
     _case("too-many-samples", _tiny(dt=1e-4, duration=1e6), r"duration / dt"),
-    _case("dt-longer-than-duration", _tiny(dt=1.0, duration=0.5, reference={"period": 0.4}), r"\bdt\b",
-          reason="accepted: a run of round(0.5 / 1.0) = 0 samples, which then crashes in "
-                 "metrics.voltage_metrics with a traceback (ValueError: u must hold at least one sample)"),
-    _case("name-with-slash", _tiny(name="a/b"), r"\bname\b",
-          reason="accepted: the run then crashes writing <out>/a/b.tmp (FileNotFoundError traceback)"),
-    _case("name-escapes-out", _tiny(name="../escaped"), r"\bname\b",
-          reason="accepted: the run writes ../escaped.csv and .png outside the --out folder"),
-    _case("excitation-shorter-than-the-lags", _tiny(excitation={"duration": 0.1}), r"excitation\.duration",
-          reason="accepted: 2 excitation samples leave no regressor row; the warm start crashes with "
-                 "IndexError: index 0 is out of bounds for axis 0 with size 0"),
-    _case("excitation-holds-too-short", _tiny(excitation={"hold_min": 1e-9, "hold_max": 1e-9}),
-          r"excitation\.hold_min",
-          reason="accepted: excitation_voltage then loops 5e9 times in Python (hangs); SIGTERM is caught "
-                 "by the CLI but not polled during the warm start, so only SIGKILL ends it"),
-    _case("reference.step_time-tiny", _tiny(reference={"shape": "steps", "step_time": 1e-300}),
-          r"reference\.step_time",
-          reason="accepted: reference_input then fails with IndexError: index -9223372036854775808 "
-                 "(t / step_time overflows int64)"),
-    _case("plant.inductance-tiny", _tiny(plant={"inductance": 1e-300}), r"plant\.inductance",
-          reason="accepted: the warm start then fails with a traceback, ValueError: genes0 must be finite"),
-    _case("identifier.rules-at-its-maximum", _tiny(identifier={"rules": 2000}), r"identifier\.rules",
-          reason="2000 is inside the allowed [1, 2000], but the hybrid/linear fit then needs 37 GiB "
-                 "(MemoryError, shape (50, 10000, 10000)) on the first generation"),
+    _case(
+        "dt-longer-than-duration",
+        _tiny(dt=1.0, duration=0.5, reference={"period": 0.4}),
+        r"\bdt\b",
+        reason="accepted: a run of round(0.5 / 1.0) = 0 samples, which then crashes in "
+        "metrics.voltage_metrics with a traceback (ValueError: u must hold at least one sample)",
+    ),
+    _case(
+        "name-with-slash",
+        _tiny(name="a/b"),
+        r"\bname\b",
+        reason="accepted: the run then crashes writing <out>/a/b.tmp (FileNotFoundError traceback)",
+    ),
+    _case(
+        "name-escapes-out",
+        _tiny(name="../escaped"),
+        r"\bname\b",
+        reason="accepted: the run writes ../escaped.csv and .png outside the --out folder",
+    ),
+    _case(
+        "excitation-shorter-than-the-lags",
+        _tiny(excitation={"duration": 0.1}),
+        r"excitation\.duration",
+        reason="accepted: 2 excitation samples leave no regressor row; the warm start crashes with "
+        "IndexError: index 0 is out of bounds for axis 0 with size 0",
+    ),
+    _case(
+        "excitation-holds-too-short",
+        _tiny(excitation={"hold_min": 1e-9, "hold_max": 1e-9}),
+        r"excitation\.hold_min",
+        reason="accepted: excitation_voltage then loops 5e9 times in Python (hangs); SIGTERM is caught "
+        "by the CLI but not polled during the warm start, so only SIGKILL ends it",
+    ),
+    _case(
+        "reference.step_time-tiny",
+        _tiny(reference={"shape": "steps", "step_time": 1e-300}),
+        r"reference\.step_time",
+        reason="accepted: reference_input then fails with IndexError: index -9223372036854775808 "
+        "(t / step_time overflows int64)",
+    ),
+    _case(
+        "plant.inductance-tiny",
+        _tiny(plant={"inductance": 1e-300}),
+        r"plant\.inductance",
+        reason="accepted: the warm start then fails with a traceback, ValueError: genes0 must be finite",
+    ),
+    _case(
+        "identifier.rules-at-its-maximum",
+        _tiny(identifier={"rules": 2000}),
+        r"identifier\.rules",
+        reason="2000 is inside the allowed [1, 2000], but the hybrid/linear fit then needs 37 GiB "
+        "(MemoryError, shape (50, 10000, 10000)) on the first generation",
+    ),
 ]
 
 # Integers beyond float range: math.isfinite() raises OverflowError, not ValueError.
 HUGE_INTEGERS = [
-    _case(f"{path}-10**400", _set(TINY, path, HUGE_INT),
-          re.escape(path).replace("disturbance", r"disturbance\[0\]"),
-          reason=f"OverflowError (int too large to convert to float) escapes instead of a ValueError "
-                 f"naming {path}; the CLI prints a traceback")
-    for path in ("seed", "duration", "plant.mass", "reference.period", "identifier.ridge", "excitation.level",
-                 "disturbance.time")
+    _case(
+        f"{path}-10**400",
+        _set(TINY, path, HUGE_INT),
+        re.escape(path).replace("disturbance", r"disturbance\[0\]"),
+        reason=f"OverflowError (int too large to convert to float) escapes instead of a ValueError "
+        f"naming {path}; the CLI prints a traceback",
+    )
+    for path in (
+        "seed",
+        "duration",
+        "plant.mass",
+        "reference.period",
+        "identifier.ridge",
+        "excitation.level",
+        "disturbance.time",
+    )
 ] + [
-    _case("ga.mutation_rate-10**400", _tiny(ga={"mutation_rate": HUGE_INT}), r"\bga\b.*\bmutation_rate\b",
-          reason="the message is numpy's \"ga: ufunc 'isfinite' not supported for the input types...\", "
-                 "which does not name ga.mutation_rate"),
+    _case(
+        "ga.mutation_rate-10**400",
+        _tiny(ga={"mutation_rate": HUGE_INT}),
+        r"\bga\b.*\bmutation_rate\b",
+        reason="the message is numpy's \"ga: ufunc 'isfinite' not supported for the input types...\", "
+        "which does not name ga.mutation_rate",
+    ),
 ]
 
 
@@ -265,14 +336,25 @@ def _numeric_settings() -> dict:
     out["voltage_limit"] = 20.0  # default None (no limit)
     out.update({f"plant.{f.name}": getattr(ArmParams(), f.name) for f in fields(ArmParams)})
     ref = ReferenceConfig()
-    out.update({f"reference.{k}": getattr(ref, k)
-                for k in ("amplitude", "period", "bandwidth", "order", "seed")})
+    out.update(
+        {f"reference.{k}": getattr(ref, k) for k in ("amplitude", "period", "bandwidth", "order", "seed")}
+    )
     out["reference.period"] = TINY["reference"]["period"]  # the default 20 s exceeds TINY's duration
     out["reference.step_time"] = 1.0  # default None (half a period)
-    out.update({f"identifier.{k}": v for k, v in IDENTIFIER_KEYS.items()
-                if isinstance(v, (int, float)) and not isinstance(v, bool)})
-    out.update({f"ga.{k}": v for k, v in asdict(GAConfig()).items()
-                if isinstance(v, (int, float)) and not isinstance(v, bool)})
+    out.update(
+        {
+            f"identifier.{k}": v
+            for k, v in IDENTIFIER_KEYS.items()
+            if isinstance(v, (int, float)) and not isinstance(v, bool)
+        }
+    )
+    out.update(
+        {
+            f"ga.{k}": v
+            for k, v in asdict(GAConfig()).items()
+            if isinstance(v, (int, float)) and not isinstance(v, bool)
+        }
+    )
     out.update({f"excitation.{k}": v for k, v in asdict(ExcitationConfig()).items()})
     out.update({f"pid.{k}": v for k, v in PID_KEYS.items()})
     out["disturbance.time"] = 2.0
@@ -283,17 +365,36 @@ def _numeric_settings() -> dict:
 NUMERIC = _numeric_settings()
 # Settings that must be > 0 (zero is as wrong as a negative number).
 STRICTLY_POSITIVE = {
-    "duration", "dt", "voltage_limit", "angle_bound",
-    "plant.mass", "plant.length", "plant.inertia", "plant.resistance", "plant.inductance",
+    "duration",
+    "dt",
+    "voltage_limit",
+    "angle_bound",
+    "plant.mass",
+    "plant.length",
+    "plant.inertia",
+    "plant.resistance",
+    "plant.inductance",
     "plant.torque_constant",
-    "reference.amplitude", "reference.period", "reference.bandwidth", "reference.order",
+    "reference.amplitude",
+    "reference.period",
+    "reference.bandwidth",
+    "reference.order",
     "reference.step_time",
-    "identifier.rules", "identifier.init_width", "identifier.min_width", "identifier.max_width",
+    "identifier.rules",
+    "identifier.init_width",
+    "identifier.min_width",
+    "identifier.max_width",
     "identifier.window",
-    "ga.population", "ga.elite", "ga.tournament_size",
-    "excitation.level", "excitation.hold_min", "excitation.hold_max", "excitation.smoothing",
+    "ga.population",
+    "ga.elite",
+    "ga.tournament_size",
+    "excitation.level",
+    "excitation.hold_min",
+    "excitation.hold_max",
+    "excitation.smoothing",
     "excitation.duration",
-    "disturbance.time", "disturbance.mass",
+    "disturbance.time",
+    "disturbance.mass",
 }
 MAY_BE_NEGATIVE = {"ga.alpha_low", "ga.alpha_high"}
 NO_UPPER_BOUND = (
@@ -333,8 +434,14 @@ def _setting_pattern(path: str) -> str:
 def _numeric_cases():
     for path, default in NUMERIC.items():
         integer = isinstance(default, int)
-        bad = {"nan": math.nan, "inf": math.inf, "minus-inf": -math.inf, "string": "1", "bool": True,
-               "list": [1]}
+        bad = {
+            "nan": math.nan,
+            "inf": math.inf,
+            "minus-inf": -math.inf,
+            "string": "1",
+            "bool": True,
+            "list": [1],
+        }
         if path not in MAY_BE_NEGATIVE:
             bad["negative"] = -1 if integer else -1.0
         if path in STRICTLY_POSITIVE:
@@ -428,66 +535,167 @@ class CliCase:
 
 
 CLI_CASES = [
-    CliCase("run-unknown-key-in-file", ["run", "{dir}/s.toml", "--out", "{dir}/out"], r"plant\.mas\b",
-            files={"s.toml": TINY_TOML + "[plant]\nmas = 3.0\n"}, out_exists=True),
-    CliCase("run-nan-in-file", ["run", "{dir}/s.toml", "--out", "{dir}/out"], r"\bduration\b",
-            files={"s.toml": TINY_TOML.replace("duration = 4.0", "duration = nan")}),
-    CliCase("run-inf-in-file", ["run", "{dir}/s.toml", "--out", "{dir}/out"], r"reference\.period",
-            files={"s.toml": TINY_TOML.replace("period = 2.0", "period = inf")}, slow=True),
-    CliCase("run-bool-for-int", ["run", "{dir}/s.toml", "--out", "{dir}/out"], r"\bseed\b",
-            files={"s.toml": "seed = true\n" + TINY_TOML}, out_exists=True, slow=True),
-    CliCase("run-disturbance-without-time", ["run", "{dir}/s.toml", "--out", "{dir}/out"],
-            r"disturbance\[0\]\.time", files={"s.toml": TINY_TOML + "[[disturbance]]\nmass = 3.0\n"},
-            slow=True),
-    CliCase("run-disturbance-at-end", ["run", "{dir}/s.toml", "--out", "{dir}/out"],
-            r"disturbance\[0\]\.time",
-            files={"s.toml": TINY_TOML + "[[disturbance]]\ntime = 4.0\nmass = 3.0\n"}, slow=True),
-    CliCase("run-set-elite-equals-population", ["run", "{dir}/s.toml", "--out", "{dir}/out", "--set",
-            "ga.elite=50"], r"\bga\b.*\belite\b", files={"s.toml": TINY_TOML}, slow=True),
-    CliCase("run-set-window-below-lags", ["run", "{dir}/s.toml", "--out", "{dir}/out", "--set",
-            "identifier.window=3"], r"identifier\.window", files={"s.toml": TINY_TOML}, slow=True),
-    CliCase("run-set-list-for-table", ["run", "{dir}/s.toml", "--out", "{dir}/out", "--set", "reference=[1]"],
-            r"\breference\b", files={"s.toml": TINY_TOML}, slow=True),
-    CliCase("run-truncated-file", ["run", "{dir}/s.toml", "--out", "{dir}/out"], r"s\.toml.*TOML",
-            files={"s.toml": TINY_TOML[:30]}),
-    CliCase("run-binary-file", ["run", "{dir}/s.toml", "--out", "{dir}/out"], r"s\.toml.*UTF-8",
-            files={"s.toml": bytes(range(256))}),
+    CliCase(
+        "run-unknown-key-in-file",
+        ["run", "{dir}/s.toml", "--out", "{dir}/out"],
+        r"plant\.mas\b",
+        files={"s.toml": TINY_TOML + "[plant]\nmas = 3.0\n"},
+        out_exists=True,
+    ),
+    CliCase(
+        "run-nan-in-file",
+        ["run", "{dir}/s.toml", "--out", "{dir}/out"],
+        r"\bduration\b",
+        files={"s.toml": TINY_TOML.replace("duration = 4.0", "duration = nan")},
+    ),
+    CliCase(
+        "run-inf-in-file",
+        ["run", "{dir}/s.toml", "--out", "{dir}/out"],
+        r"reference\.period",
+        files={"s.toml": TINY_TOML.replace("period = 2.0", "period = inf")},
+        slow=True,
+    ),
+    CliCase(
+        "run-bool-for-int",
+        ["run", "{dir}/s.toml", "--out", "{dir}/out"],
+        r"\bseed\b",
+        files={"s.toml": "seed = true\n" + TINY_TOML},
+        out_exists=True,
+        slow=True,
+    ),
+    CliCase(
+        "run-disturbance-without-time",
+        ["run", "{dir}/s.toml", "--out", "{dir}/out"],
+        r"disturbance\[0\]\.time",
+        files={"s.toml": TINY_TOML + "[[disturbance]]\nmass = 3.0\n"},
+        slow=True,
+    ),
+    CliCase(
+        "run-disturbance-at-end",
+        ["run", "{dir}/s.toml", "--out", "{dir}/out"],
+        r"disturbance\[0\]\.time",
+        files={"s.toml": TINY_TOML + "[[disturbance]]\ntime = 4.0\nmass = 3.0\n"},
+        slow=True,
+    ),
+    CliCase(
+        "run-set-elite-equals-population",
+        ["run", "{dir}/s.toml", "--out", "{dir}/out", "--set", "ga.elite=50"],
+        r"\bga\b.*\belite\b",
+        files={"s.toml": TINY_TOML},
+        slow=True,
+    ),
+    CliCase(
+        "run-set-window-below-lags",
+        ["run", "{dir}/s.toml", "--out", "{dir}/out", "--set", "identifier.window=3"],
+        r"identifier\.window",
+        files={"s.toml": TINY_TOML},
+        slow=True,
+    ),
+    CliCase(
+        "run-set-list-for-table",
+        ["run", "{dir}/s.toml", "--out", "{dir}/out", "--set", "reference=[1]"],
+        r"\breference\b",
+        files={"s.toml": TINY_TOML},
+        slow=True,
+    ),
+    CliCase(
+        "run-truncated-file",
+        ["run", "{dir}/s.toml", "--out", "{dir}/out"],
+        r"s\.toml.*TOML",
+        files={"s.toml": TINY_TOML[:30]},
+    ),
+    CliCase(
+        "run-binary-file",
+        ["run", "{dir}/s.toml", "--out", "{dir}/out"],
+        r"s\.toml.*UTF-8",
+        files={"s.toml": bytes(range(256))},
+    ),
     CliCase("run-missing-file", ["run", "{dir}/nope.toml", "--out", "{dir}/out"], r"nope\.toml"),
-    CliCase("run-directory-as-file", ["run", "{dir}", "--out", "{dir}/out"], r"cannot read scenario file",
-            slow=True),
-    CliCase("run-out-in-proc", ["run", "{dir}/s.toml", "--out", "/proc/genfuzzy-x"], r"--out",
-            files={"s.toml": TINY_TOML}, out=None),
-    CliCase("run-out-under-a-file", ["run", "{dir}/s.toml", "--out", "{dir}/s.toml/out"], r"--out",
-            files={"s.toml": TINY_TOML}, out=None),
-    CliCase("run-huge-integer",
-            ["run", "{dir}/s.toml", "--out", "{dir}/out", "--set", f"duration={HUGE_INT}"],
-            r"\bduration\b", files={"s.toml": TINY_TOML},
-            reason="OverflowError: int too large to convert to float, with a traceback, exit code 1"),
-    CliCase("run-csv-path-not-a-string", ["run", "{dir}/s.toml", "--out", "{dir}/out"],
-            r"reference\.csv_path",
-            files={"s.toml": TINY_TOML.replace("period = 2.0", 'period = 2.0\nshape = "csv"\ncsv_path = 3')},
-            reason="two lines on stderr (numpy's TypeError text), and they do not name reference.csv_path",
-            slow=True),
-    CliCase("plant-unknown-field", ["plant", "{dir}/in.csv", "{dir}/out", "--set", "plant.mas=3"], r"\bmas\b",
-            files={"in.csv": "time,voltage\n0,1\n1,2\n"}, slow=True),
-    CliCase("plant-set-without-value", ["plant", "{dir}/in.csv", "{dir}/out", "--set", "plant.mass"],
-            r"--set",
-            files={"in.csv": "time,voltage\n0,1\n1,2\n"},
-            reason="_cmd_plant does not catch apply_overrides' ValueError: traceback, exit code 1"),
-    CliCase("plant-negative-duration", ["plant", "{dir}/in.csv", "{dir}/out", "--duration", "-1"],
-            r"--duration", files={"in.csv": "time,voltage\n0,1\n1,2\n"},
-            reason="accepted: exit code 0 and a CSV with a header and no samples", slow=True),
-    CliCase("plant-infinite-duration", ["plant", "{dir}/in.csv", "{dir}/out", "--duration", "inf"],
-            r"--duration", files={"in.csv": "time,voltage\n0,1\n1,2\n"},
-            reason="OverflowError: cannot convert float infinity to integer, with a traceback", slow=True),
-    CliCase("plant-negative-voltage-limit", ["plant", "{dir}/in.csv", "{dir}/out", "--voltage-limit", "-1"],
-            r"--voltage-limit", files={"in.csv": "time,voltage\n0,1\n1,2\n"},
-            reason="SingleLinkArm's ValueError escapes: traceback, exit code 1", slow=True),
+    CliCase(
+        "run-directory-as-file",
+        ["run", "{dir}", "--out", "{dir}/out"],
+        r"cannot read scenario file",
+        slow=True,
+    ),
+    CliCase(
+        "run-out-in-proc",
+        ["run", "{dir}/s.toml", "--out", "/proc/genfuzzy-x"],
+        r"--out",
+        files={"s.toml": TINY_TOML},
+        out=None,
+    ),
+    CliCase(
+        "run-out-under-a-file",
+        ["run", "{dir}/s.toml", "--out", "{dir}/s.toml/out"],
+        r"--out",
+        files={"s.toml": TINY_TOML},
+        out=None,
+    ),
+    CliCase(
+        "run-huge-integer",
+        ["run", "{dir}/s.toml", "--out", "{dir}/out", "--set", f"duration={HUGE_INT}"],
+        r"\bduration\b",
+        files={"s.toml": TINY_TOML},
+        reason="OverflowError: int too large to convert to float, with a traceback, exit code 1",
+    ),
+    CliCase(
+        "run-csv-path-not-a-string",
+        ["run", "{dir}/s.toml", "--out", "{dir}/out"],
+        r"reference\.csv_path",
+        files={"s.toml": TINY_TOML.replace("period = 2.0", 'period = 2.0\nshape = "csv"\ncsv_path = 3')},
+        reason="two lines on stderr (numpy's TypeError text), and they do not name reference.csv_path",
+        slow=True,
+    ),
+    CliCase(
+        "plant-unknown-field",
+        ["plant", "{dir}/in.csv", "{dir}/out", "--set", "plant.mas=3"],
+        r"\bmas\b",
+        files={"in.csv": "time,voltage\n0,1\n1,2\n"},
+        slow=True,
+    ),
+    CliCase(
+        "plant-set-without-value",
+        ["plant", "{dir}/in.csv", "{dir}/out", "--set", "plant.mass"],
+        r"--set",
+        files={"in.csv": "time,voltage\n0,1\n1,2\n"},
+        reason="_cmd_plant does not catch apply_overrides' ValueError: traceback, exit code 1",
+    ),
+    CliCase(
+        "plant-negative-duration",
+        ["plant", "{dir}/in.csv", "{dir}/out", "--duration", "-1"],
+        r"--duration",
+        files={"in.csv": "time,voltage\n0,1\n1,2\n"},
+        reason="accepted: exit code 0 and a CSV with a header and no samples",
+        slow=True,
+    ),
+    CliCase(
+        "plant-infinite-duration",
+        ["plant", "{dir}/in.csv", "{dir}/out", "--duration", "inf"],
+        r"--duration",
+        files={"in.csv": "time,voltage\n0,1\n1,2\n"},
+        reason="OverflowError: cannot convert float infinity to integer, with a traceback",
+        slow=True,
+    ),
+    CliCase(
+        "plant-negative-voltage-limit",
+        ["plant", "{dir}/in.csv", "{dir}/out", "--voltage-limit", "-1"],
+        r"--voltage-limit",
+        files={"in.csv": "time,voltage\n0,1\n1,2\n"},
+        reason="SingleLinkArm's ValueError escapes: traceback, exit code 1",
+        slow=True,
+    ),
     CliCase("identify-zero-rules", ["identify", "--out", "{dir}/out", "--rules", "0"], r"--rules"),
-    CliCase("paper-unknown-ga-key", ["paper", "--quick", "--out", "{dir}/out", "--set", "ga.populaton=10"],
-            r"populaton"),
-    CliCase("paper-zero-workers", ["paper", "--quick", "--out", "{dir}/out", "--workers", "0"], r"--workers",
-            slow=True),
+    CliCase(
+        "paper-unknown-ga-key",
+        ["paper", "--quick", "--out", "{dir}/out", "--set", "ga.populaton=10"],
+        r"populaton",
+    ),
+    CliCase(
+        "paper-zero-workers",
+        ["paper", "--quick", "--out", "{dir}/out", "--workers", "0"],
+        r"--workers",
+        slow=True,
+    ),
 ]
 
 
@@ -500,16 +708,25 @@ def _run_cli(case: CliCase, root: Path) -> tuple[subprocess.CompletedProcess, Pa
         (folder / case.out).mkdir()
     args = [a.replace("{dir}", str(folder)) for a in case.args]
     env = {**os.environ, "MPLBACKEND": "Agg"}
-    proc = subprocess.run([sys.executable, "-m", "genfuzzy.cli", *args], capture_output=True, text=True,
-                          cwd=folder, env=env, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "genfuzzy.cli", *args],
+        capture_output=True,
+        text=True,
+        cwd=folder,
+        env=env,
+        timeout=120,
+    )
     return proc, folder
 
 
 @pytest.fixture(scope="module")
 def cli_runs(request, tmp_path_factory):
     """The selected command lines, started two at a time up front (each spends ~1.5 s importing)."""
-    selected = {item.callspec.id for item in request.session.items
-                if getattr(item, "originalname", None) == "test_cli_rejects_with_one_line"}
+    selected = {
+        item.callspec.id
+        for item in request.session.items
+        if getattr(item, "originalname", None) == "test_cli_rejects_with_one_line"
+    }
     root = tmp_path_factory.mktemp("cli")
     with ThreadPoolExecutor(max_workers=2) as pool:
         yield {case.id: pool.submit(_run_cli, case, root) for case in CLI_CASES if case.id in selected}
@@ -517,8 +734,14 @@ def cli_runs(request, tmp_path_factory):
 
 @pytest.mark.parametrize(
     "case",
-    [pytest.param(c, id=c.id, marks=(() if c.reason is None else (_xfail(c.reason),))
-                  + ((pytest.mark.slow,) if c.slow else ())) for c in CLI_CASES],
+    [
+        pytest.param(
+            c,
+            id=c.id,
+            marks=(() if c.reason is None else (_xfail(c.reason),)) + ((pytest.mark.slow,) if c.slow else ()),
+        )
+        for c in CLI_CASES
+    ],
 )
 def test_cli_rejects_with_one_line(case, cli_runs):
     proc, folder = cli_runs[case.id].result()
@@ -557,6 +780,7 @@ def _edit(change):
         data = _good_table()
         change(data)
         path.write_text(json.dumps(data))
+
     return make
 
 
@@ -564,6 +788,7 @@ def _text(edit_text):
     def make(path: Path) -> None:
         FuzzySystem.from_dict(_good_table()).save(path)
         path.write_text(edit_text(path.read_text()))
+
     return make
 
 
@@ -582,9 +807,15 @@ def _scaling(key, value):
 CORRUPT_TABLES = [
     pytest.param(_text(lambda t: t[: len(t) // 2]), r"model\.json.*truncated", id="truncated"),
     pytest.param(_text(lambda t: ""), r"model\.json.*truncated", id="empty"),
-    pytest.param(lambda p: p.write_bytes(b"\x89PNG\r\n\x1a\n\xff\xfe\x00"), r"model\.json", id="binary",
-                 marks=_xfail("UnicodeDecodeError ('utf-8' codec can't decode byte 0x89...) escapes from "
-                              "open().read(): a ValueError subclass, but it does not name the file")),
+    pytest.param(
+        lambda p: p.write_bytes(b"\x89PNG\r\n\x1a\n\xff\xfe\x00"),
+        r"model\.json",
+        id="binary",
+        marks=_xfail(
+            "UnicodeDecodeError ('utf-8' codec can't decode byte 0x89...) escapes from "
+            "open().read(): a ValueError subclass, but it does not name the file"
+        ),
+    ),
     pytest.param(lambda p: p.write_text("[]"), r"JSON object", id="json-array"),
     pytest.param(_edit(lambda d: d.pop("rules")), r"'rules'", id="no-rules"),
     pytest.param(_top("format", "something-else"), r"'format'", id="wrong-format"),
@@ -599,12 +830,17 @@ CORRUPT_TABLES = [
     pytest.param(_rule(0, "widths", [-1.0, 1.0, 1.0]), r"widths", id="negative-width"),
     pytest.param(_rule(1, "widths", [1.0, 0.0, 1.0]), r"widths", id="zero-width"),
     pytest.param(_rule(0, "widths", [1e-310, 1.0, 1.0]), r"widths", id="subnormal-width"),
-    pytest.param(_text(lambda t: t.replace('"widths": [1.0', '"widths": [NaN', 1)), r"widths",
-                 id="nan-width"),
-    pytest.param(_text(lambda t: t.replace('"centers": [0.0', '"centers": [Infinity', 1)), r"centers",
-                 id="inf-center"),
-    pytest.param(_text(lambda t: t.replace('"centers": [0.0', '"centers": [1e400', 1)), r"centers",
-                 id="overflowing-center"),
+    pytest.param(
+        _text(lambda t: t.replace('"widths": [1.0', '"widths": [NaN', 1)), r"widths", id="nan-width"
+    ),
+    pytest.param(
+        _text(lambda t: t.replace('"centers": [0.0', '"centers": [Infinity', 1)), r"centers", id="inf-center"
+    ),
+    pytest.param(
+        _text(lambda t: t.replace('"centers": [0.0', '"centers": [1e400', 1)),
+        r"centers",
+        id="overflowing-center",
+    ),
     pytest.param(_rule(0, "centers", [0.0, 0.5]), r"n_inputs", id="short-centers"),
     pytest.param(_rule(1, "widths", [1.0, 1.0, 1.0, 1.0]), r"n_inputs", id="long-widths"),
     pytest.param(_rule(0, "centers", [[0.0], [0.5], [-0.5]]), r"centers", id="nested-centers"),
@@ -613,18 +849,27 @@ CORRUPT_TABLES = [
     pytest.param(_rule(0, "output", [1.0]), r"output", id="list-output"),
     pytest.param(_edit(lambda d: d["rules"][0].pop("widths")), r"widths", id="rule-without-widths"),
     pytest.param(_top("input_scaling", [0.0, 1.0]), r"input_scaling", id="scaling-not-an-object"),
-    pytest.param(_edit(lambda d: d["input_scaling"].pop("scale")), r"input_scaling",
-                 id="scaling-without-scale"),
+    pytest.param(
+        _edit(lambda d: d["input_scaling"].pop("scale")), r"input_scaling", id="scaling-without-scale"
+    ),
     pytest.param(_scaling("scale", [1.0, 0.0, 1.0]), r"input_scale", id="zero-scale"),
     pytest.param(_scaling("scale", [1.0, -2.0, 1.0]), r"input_scale", id="negative-scale"),
     pytest.param(_scaling("scale", [1.0, 2.0]), r"input_scale", id="short-scale"),
     pytest.param(_scaling("offset", "0"), r"offset", id="offset-string"),
     pytest.param(_top("input_names", ["a"]), r"input_names", id="input_names-short"),
     pytest.param(_top("input_names", [1, 2, 3]), r"input_names", id="input_names-numbers"),
-    pytest.param(_top("input_names", 3), r"input_names", id="input_names-number",
-                 marks=_xfail("TypeError: 'int' object is not iterable (tuple(data['input_names']))")),
-    pytest.param(_top("input_names", "abc"), r"input_names", id="input_names-string",
-                 marks=_xfail("accepted: the string 'abc' becomes the names ('a', 'b', 'c')")),
+    pytest.param(
+        _top("input_names", 3),
+        r"input_names",
+        id="input_names-number",
+        marks=_xfail("TypeError: 'int' object is not iterable (tuple(data['input_names']))"),
+    ),
+    pytest.param(
+        _top("input_names", "abc"),
+        r"input_names",
+        id="input_names-string",
+        marks=_xfail("accepted: the string 'abc' becomes the names ('a', 'b', 'c')"),
+    ),
     pytest.param(_top("output_name", 3), r"output_name", id="output_name-number"),
     pytest.param(_top("metadata", ["x"]), r"metadata", id="metadata-list"),
 ]
@@ -650,11 +895,24 @@ def test_corrupted_table_rejected(tmp_path, make, match):
 # A valid scenario naming every setting: the fuzz starts here and breaks a few things, so most
 # examples get past the first check.
 VALID = {
-    "seed": 3, "duration": 4.0, "dt": 0.05, "noise_std": 0.01, "voltage_limit": 30.0, "controller": "fuzzy",
-    "angle_bound": 1e4, "name": "fuzz",
+    "seed": 3,
+    "duration": 4.0,
+    "dt": 0.05,
+    "noise_std": 0.01,
+    "voltage_limit": 30.0,
+    "controller": "fuzzy",
+    "angle_bound": 1e4,
+    "name": "fuzz",
     "plant": asdict(ArmParams()),
-    "reference": {"shape": "square", "amplitude": 1.0, "period": 2.0, "bandwidth": 2.0, "order": 3,
-                  "step_time": 1.0, "seed": 0},
+    "reference": {
+        "shape": "square",
+        "amplitude": 1.0,
+        "period": 2.0,
+        "bandwidth": 2.0,
+        "order": 3,
+        "step_time": 1.0,
+        "seed": 0,
+    },
     "identifier": {**IDENTIFIER_KEYS, "window": 30, "warm_generations": 2},
     "ga": {"preset": "default", **asdict(GAConfig())},
     "excitation": {**asdict(ExcitationConfig()), "duration": 5.0},
@@ -668,10 +926,38 @@ KNOWN_KEYS = {
     "disturbance": ["time", *sorted(VALID["plant"])],
 }
 # Words the settings accept somewhere: a valid word in the wrong place is the likeliest mistake.
-WORDS = ("square", "sine", "steps", "csv", "paper", "default", "ga", "hybrid", "lags", "differences",
-         "constant", "linear", "data", "diagonal", "grid", "fuzzy", "pid", "exact", "roulette", "tournament",
-         "rank", "inverse", "inverse_relative", "gene", "child", "generation", "gene_sqrt", "gaussian",
-         "uniform", "")
+WORDS = (
+    "square",
+    "sine",
+    "steps",
+    "csv",
+    "paper",
+    "default",
+    "ga",
+    "hybrid",
+    "lags",
+    "differences",
+    "constant",
+    "linear",
+    "data",
+    "diagonal",
+    "grid",
+    "fuzzy",
+    "pid",
+    "exact",
+    "roulette",
+    "tournament",
+    "rank",
+    "inverse",
+    "inverse_relative",
+    "gene",
+    "child",
+    "generation",
+    "gene_sqrt",
+    "gaussian",
+    "uniform",
+    "",
+)
 
 
 def _leaves(value):
@@ -770,8 +1056,10 @@ def test_fuzz_loader_returns_a_scenario_or_raises_value_error(data):
     _load_or_value_error(data)
 
 
-@_xfail("an integer beyond float range (valid TOML) raises OverflowError from math.isfinite in "
-        "scenarios._number instead of a ValueError naming the setting")
+@_xfail(
+    "an integer beyond float range (valid TOML) raises OverflowError from math.isfinite in "
+    "scenarios._number instead of a ValueError naming the setting"
+)
 @settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(scenario_mappings(huge_integer=True))
 def test_fuzz_loader_with_huge_integers(data):

@@ -16,8 +16,9 @@ def _random_case(rng, P=4, R=12, n=3, N=80, width=(0.2, 0.8)):
 def _loop_firing(c, w, x):
     """Per-rule, per-input loop: the plain definition of the normalized firing."""
     R, n = c.shape
-    fire = np.array([np.prod([max(0.0, 1 - 2 * abs(x[i] - c[r, i]) / w[r, i]) for i in range(n)])
-                     for r in range(R)])
+    fire = np.array(
+        [np.prod([max(0.0, 1 - 2 * abs(x[i] - c[r, i]) / w[r, i]) for i in range(n)]) for r in range(R)]
+    )
     if fire.sum() > 0:
         return fire / fire.sum(), False
     dist = [max(2 * abs(x[i] - c[r, i]) / w[r, i] for i in range(n)) for r in range(R)]

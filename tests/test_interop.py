@@ -278,8 +278,12 @@ def test_first_order_system_exports_linear_terms_that_fuzzylite_reproduces():
     rng = np.random.default_rng(11)
     R, n = 5, 3
     system = LinearFuzzySystem(
-        centers=rng.uniform(0, 1, (R, n)), widths=rng.uniform(1.0, 2.0, (R, n)), outputs=rng.normal(0, 5, R),
-        slopes=rng.normal(0, 3, (R, n)), input_offset=rng.normal(0, 1, n), input_scale=rng.uniform(0.5, 2, n),
+        centers=rng.uniform(0, 1, (R, n)),
+        widths=rng.uniform(1.0, 2.0, (R, n)),
+        outputs=rng.normal(0, 5, R),
+        slopes=rng.normal(0, 3, (R, n)),
+        input_offset=rng.normal(0, 1, n),
+        input_scale=rng.uniform(0.5, 2, n),
     )
     X = system.input_offset + system.input_scale * rng.uniform(0.2, 0.8, (50, n))
     ours = system(X)

@@ -76,9 +76,24 @@ def _constructed(errors_per_period, period=4.0, dt=0.05, disturbance=None):
     yr = np.sin(t)
     err = np.repeat(errors_per_period, n_per)
     zeros = np.zeros(n)
-    res = RunResult(t=t, y=yr + err, theta=yr + err, yr=yr, r=yr, u=np.linspace(-3, 5, n), u_command=zeros + 1,
-                    best_cost=zeros, unfired=np.zeros(n, bool), mass=zeros + 2, status="complete",
-                    status_sample=None, reason="", seconds=1.0, loop_seconds=0.5, warm_start={})
+    res = RunResult(
+        t=t,
+        y=yr + err,
+        theta=yr + err,
+        yr=yr,
+        r=yr,
+        u=np.linspace(-3, 5, n),
+        u_command=zeros + 1,
+        best_cost=zeros,
+        unfired=np.zeros(n, bool),
+        mass=zeros + 2,
+        status="complete",
+        status_sample=None,
+        reason="",
+        seconds=1.0,
+        loop_seconds=0.5,
+        warm_start={},
+    )
     data = {"duration": n * dt, "reference": {"period": period}}
     if disturbance is not None:
         data["disturbance"] = [{"time": disturbance, "mass": 3.0}]

@@ -13,6 +13,7 @@ from genfuzzy.reference import (
 
 def _continuous_oracle(r, dt, a, order=3):
     """Integrate (a/(s+a))^order with solve_ivp, r held over each sample, from rest."""
+
     def rhs(_, x, rk):
         dx = np.empty_like(x)
         dx[0] = a * (rk - x[0])

@@ -58,8 +58,9 @@ def test_empty_file_is_the_default_scenario(tmp_path):
 def test_overrides():
     data = apply_overrides({"plant": {"mass": 2.0}}, ["plant.mass=3", "reference.shape=sine", "seed=4"])
     assert data == {"plant": {"mass": 3}, "reference": {"shape": "sine"}, "seed": 4}
-    sc = scenario_from_mapping(apply_overrides({"disturbance": [{"time": 5.0, "mass": 3.0}]},
-                                               ["disturbance.0.mass=4.5"]))
+    sc = scenario_from_mapping(
+        apply_overrides({"disturbance": [{"time": 5.0, "mass": 3.0}]}, ["disturbance.0.mass=4.5"])
+    )
     assert sc.loop.disturbances[0].changes["mass"] == 4.5
 
 
@@ -73,13 +74,21 @@ def test_paper_preset_is_the_papers_configuration():
 
 def test_paper_scenarios_names():
     names = set(paper_scenarios(quick=True))
-    assert names == {"nominal", "mass-3kg", "mass-4kg", "mass-1kg", "mass-3kg-frozen", "mass-4kg-frozen",
-                     "mass-1kg-frozen"}
+    assert names == {
+        "nominal",
+        "mass-3kg",
+        "mass-4kg",
+        "mass-1kg",
+        "mass-3kg-frozen",
+        "mass-4kg-frozen",
+        "mass-1kg-frozen",
+    }
 
 
 def _cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "genfuzzy.cli", *args], capture_output=True, text=True,
-                          cwd=cwd, timeout=600)
+    return subprocess.run(
+        [sys.executable, "-m", "genfuzzy.cli", *args], capture_output=True, text=True, cwd=cwd, timeout=600
+    )
 
 
 @pytest.mark.slow
@@ -92,8 +101,18 @@ def test_run_end_to_end(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["complete"] is True
     s = summary["scenarios"]["tiny"]
-    for key in ("rmse_nominal", "rmse_after_change", "rmse_final", "recovery_time_s", "max_abs_voltage",
-                "saturated_samples", "unfired_samples", "ms_per_sample", "seed", "settings"):
+    for key in (
+        "rmse_nominal",
+        "rmse_after_change",
+        "rmse_final",
+        "recovery_time_s",
+        "max_abs_voltage",
+        "saturated_samples",
+        "unfired_samples",
+        "ms_per_sample",
+        "seed",
+        "settings",
+    ):
         assert key in s
     assert s["settings"]["plant"]["mass"] == 2.5
     assert s["settings"]["disturbances"] == [{"time": 3.0, "mass": 3.0, "friction": 0.25}]
@@ -109,12 +128,24 @@ def test_identify_end_to_end(tmp_path):
     p = _cli("identify", "--out", str(out), "--generations", "25", "--seed", "1", "--preset", "paper")
     assert p.returncode == 0, p.stderr
     s = json.loads((out / "summary.json").read_text())
-    for key in ("train_rmse", "train_nrmse", "validation_rmse", "validation_nrmse", "generations", "seconds",
-                "seed"):
+    for key in (
+        "train_rmse",
+        "train_nrmse",
+        "validation_rmse",
+        "validation_nrmse",
+        "generations",
+        "seconds",
+        "seed",
+    ):
         assert key in s
     assert s["generations"] == 25 and s["seed"] == 1
-    for name in ("identification-gen5.png", "identification-gen20.png", "identification-gen25.png",
-                 "identification-cost.png", "identification-model.json"):
+    for name in (
+        "identification-gen5.png",
+        "identification-gen20.png",
+        "identification-gen25.png",
+        "identification-cost.png",
+        "identification-model.json",
+    ):
         assert (out / name).exists()
     from genfuzzy.fuzzy import FuzzySystem
 

@@ -38,15 +38,27 @@ def _start(args: list, folder: Path, *, new_session: bool = False) -> subprocess
     stdout = open(folder / "stdout.txt", "w")  # files, not pipes: nothing blocks on a full pipe
     stderr = open(folder / "stderr.txt", "w")
     env = {**os.environ, "MPLBACKEND": "Agg"}
-    proc = subprocess.Popen([sys.executable, "-m", "genfuzzy.cli", *args], cwd=folder, stdout=stdout,
-                            stderr=stderr, env=env, start_new_session=new_session)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "genfuzzy.cli", *args],
+        cwd=folder,
+        stdout=stdout,
+        stderr=stderr,
+        env=env,
+        start_new_session=new_session,
+    )
     stdout.close()
     stderr.close()
     return proc
 
 
-def _wait_until_working(proc: subprocess.Popen, out: Path, *, settle: float, at_least: float = 3.0,
-                        text: tuple[Path, str] | None = None) -> None:
+def _wait_until_working(
+    proc: subprocess.Popen,
+    out: Path,
+    *,
+    settle: float,
+    at_least: float = 3.0,
+    text: tuple[Path, str] | None = None,
+) -> None:
     """Poll until ``out`` exists (the CLI creates it just before installing its signal handlers),
     and ``text`` has appeared in its file if given, then ``settle`` s more, and at least
     ``at_least`` s since the start."""

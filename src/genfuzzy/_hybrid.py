@@ -18,7 +18,14 @@ import os
 
 import numpy as np
 
-__all__ = ["normalized_firing", "fit_outputs_reference", "fit_outputs", "fit_linear_reference", "fit_linear", "HAVE_NUMBA"]
+__all__ = [
+    "normalized_firing",
+    "fit_outputs_reference",
+    "fit_outputs",
+    "fit_linear_reference",
+    "fit_linear",
+    "HAVE_NUMBA",
+]
 
 try:  # pragma: no cover - exercised by the import itself
     if os.environ.get("GENFUZZY_DISABLE_JIT") == "1":
@@ -304,8 +311,10 @@ def fit_linear(centers, widths, prior_outputs, prior_slopes, X, t, ridge, weight
         F = F * root[None, :, None]
         t = t * root
         N = float(wts.sum())
-    prior = np.concatenate([np.asarray(prior_outputs, dtype=np.float64)[..., None],
-                            np.asarray(prior_slopes, dtype=np.float64)], axis=-1).reshape(P, K)
+    prior = np.concatenate(
+        [np.asarray(prior_outputs, dtype=np.float64)[..., None], np.asarray(prior_slopes, dtype=np.float64)],
+        axis=-1,
+    ).reshape(P, K)
     lam = ridge * N / K + 1e-12
     Ft = np.transpose(F, (0, 2, 1))
     gram = Ft @ F

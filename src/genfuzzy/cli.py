@@ -65,8 +65,15 @@ def _prepare_out(path) -> Path:
 def _progress(total: int, desc: str):
     from tqdm import tqdm
 
-    return tqdm(total=total, desc=desc, unit="step", file=sys.stderr, leave=False,
-                disable=not sys.stderr.isatty(), mininterval=0.5)
+    return tqdm(
+        total=total,
+        desc=desc,
+        unit="step",
+        file=sys.stderr,
+        leave=False,
+        disable=not sys.stderr.isatty(),
+        mininterval=0.5,
+    )
 
 
 def _parse_seeds(text: str) -> list[int]:
@@ -195,20 +202,24 @@ def _cmd_identify(args) -> int:
             bar.set_postfix(cost=f"{cost:.4g}")
         return bool(stop())
 
-    exp = identification_experiment(cfg, seed=args.seed, generations=args.generations,
-                                    snapshot_at=(5, 20), callback=cb)
+    exp = identification_experiment(
+        cfg, seed=args.seed, generations=args.generations, snapshot_at=(5, 20), callback=cb
+    )
     bar.close()
     write_identification(exp, cfg, out)
     done = len(exp["result"].best_cost) - 1
-    summary = dict(exp["summary"], preset=args.preset, complete=done == args.generations,
-                   generations_done=done)
+    summary = dict(
+        exp["summary"], preset=args.preset, complete=done == args.generations, generations_done=done
+    )
     if stop():
         summary["reason"] = stop()
     write_json(out / "summary.json", summary)
     s = summary
-    print(f"identification ({args.preset}, {cfg.mode}, {args.generations} generations, seed {args.seed}): "
-          f"train NRMSE {s['train_nrmse']:.4f}, validation NRMSE {s['validation_nrmse']:.4f} "
-          f"(RMSE {s['validation_rmse']:.3f} V), {s['seconds']:.1f} s")
+    print(
+        f"identification ({args.preset}, {cfg.mode}, {args.generations} generations, seed {args.seed}): "
+        f"train NRMSE {s['train_nrmse']:.4f}, validation NRMSE {s['validation_nrmse']:.4f} "
+        f"(RMSE {s['validation_rmse']:.3f} V), {s['seconds']:.1f} s"
+    )
     print(f"wrote {out}" + ("" if summary["complete"] else f" (incomplete: {stop()})"))
     return 0 if summary["complete"] else stop.exit_code
 
@@ -240,8 +251,14 @@ _MAIN_PID = os.getpid()
 
 
 def _print_summary_table(summaries: dict) -> None:
-    cols = ("rmse_nominal", "rmse_after_change", "rmse_final", "recovery_time_s", "max_abs_voltage",
-            "ms_per_sample")
+    cols = (
+        "rmse_nominal",
+        "rmse_after_change",
+        "rmse_final",
+        "recovery_time_s",
+        "max_abs_voltage",
+        "ms_per_sample",
+    )
     print(f"{'scenario':<22}" + "".join(f"{c:>19}" for c in cols) + "   status")
     for name, s in summaries.items():
         cells = []
@@ -267,8 +284,11 @@ def _cmd_run(args) -> int:
     result, summary = run_scenario(scenario, out, callback=lambda k, n: bar.update(1), stop=stop)
     bar.close()
     complete = result.status == "complete"
-    data = {"complete": complete, "seconds": time.perf_counter() - started,
-            "scenarios": {scenario.name: summary}}
+    data = {
+        "complete": complete,
+        "seconds": time.perf_counter() - started,
+        "scenarios": {scenario.name: summary},
+    }
     write_json(out / "summary.json", data)
     write_run_report(out, data, title=f"genfuzzy run: {scenario.name}")
     _print_summary_table(data["scenarios"])
@@ -302,8 +322,9 @@ def _cmd_paper(args) -> int:
     ident_cfgs = {"default": IdentifierConfig(), "paper": IdentifierConfig.paper()}
     for name, cfg in ident_cfgs.items():
         print(f"identification ({name}, {gens} generations) ...", flush=True)
-        exp = identification_experiment(cfg, seed=seeds[0], generations=gens,
-                                        callback=lambda g, cost: bool(stop()))
+        exp = identification_experiment(
+            cfg, seed=seeds[0], generations=gens, callback=lambda g, cost: bool(stop())
+        )
         write_identification(exp, cfg, out, prefix=f"identification-{name}")
         data["identification"][name] = exp["summary"]
         write_json(out / "summary.json", data)
@@ -348,8 +369,11 @@ def _cmd_paper(args) -> int:
                     write_json(out / "summary.json", data)
                     print(f"  {key}: rmse_final {summary['rmse_final']}", flush=True)
     data["seconds"] = time.perf_counter() - started
-    data["complete"] = (not stop()) and len(data["scenarios"]) == len(tasks) and all(
-        s["status"] == "complete" for s in data["scenarios"].values())
+    data["complete"] = (
+        (not stop())
+        and len(data["scenarios"]) == len(tasks)
+        and all(s["status"] == "complete" for s in data["scenarios"].values())
+    )
     if stop():
         data["reason"] = stop()
     write_json(out / "summary.json", data)
@@ -398,14 +422,21 @@ def _cmd_compare(args) -> int:
         runs = {v: results[(m, v)] for (m, v) in scenarios if m == mass and (m, v) in results}
         if runs:
             sc = scenarios[(mass, "genfuzzy")]
-            plot_overlay(runs, out / f"compare-mass-{mass:g}kg.png",
-                         title=f"2 kg -> {mass:g} kg at t = {sc.loop.disturbances[0].time:g} s",
-                         disturbances=sc.loop.disturbances)
+            plot_overlay(
+                runs,
+                out / f"compare-mass-{mass:g}kg.png",
+                title=f"2 kg -> {mass:g} kg at t = {sc.loop.disturbances[0].time:g} s",
+                disturbances=sc.loop.disturbances,
+            )
     data["seconds"] = time.perf_counter() - started
     data["complete"] = len(data["scenarios"]) == len(items) and not stop()
     write_json(out / "summary.json", data)
-    lines = ["# genfuzzy compare: baselines through the same loop and metrics", "",
-             metrics_table(data["scenarios"]), ""]
+    lines = [
+        "# genfuzzy compare: baselines through the same loop and metrics",
+        "",
+        metrics_table(data["scenarios"]),
+        "",
+    ]
     for mass in sorted({m for m, _ in scenarios}):
         lines.append(f"![mass {mass:g} kg](compare-mass-{mass:g}kg.png)")
     (out / "report.md").write_text("\n".join(lines) + "\n")
@@ -426,7 +457,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
 
     sp = sub.add_parser("plant", help="simulate the arm for a voltage profile (CSV in, CSV out)")
-    sp.add_argument("input", help="CSV with columns time (s), voltage (V); each voltage holds until the next row")
+    sp.add_argument(
+        "input", help="CSV with columns time (s), voltage (V); each voltage holds until the next row"
+    )
     sp.add_argument("output", help="CSV to write: time, voltage, theta, omega, current")
     sp.add_argument("--dt", type=float, default=0.05, help="sample time (s), default 0.05")
     sp.add_argument("--duration", type=float, default=None, help="s, default: the last time in the input")

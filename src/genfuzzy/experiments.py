@@ -121,8 +121,14 @@ def summarize_run(scenario: Scenario, result: RunResult) -> dict:
     try:
         track = metrics.tracking_metrics(result.t, pose_output(result), result.yr, period, times)
     except ValueError as exc:  # shorter than one period (an interrupted run)
-        track = {"rmse_nominal": None, "rmse_after_change": None, "rmse_final": None,
-                 "recovery_time_s": None, "period_rmse": [], "note": str(exc)}
+        track = {
+            "rmse_nominal": None,
+            "rmse_after_change": None,
+            "rmse_final": None,
+            "recovery_time_s": None,
+            "period_rmse": [],
+            "note": str(exc),
+        }
     volt = metrics.voltage_metrics(result.u_command, loop.voltage_limit)
     summary.update(
         {
@@ -139,7 +145,8 @@ def summarize_run(scenario: Scenario, result: RunResult) -> dict:
             "seconds": result.seconds,
             "period_rmse": track.get("period_rmse"),
             "full_turns": int(np.round(np.max(np.abs(result.theta - result.yr)) / (2 * np.pi)))
-            if result.n else 0,
+            if result.n
+            else 0,
             "warm_start": result.warm_start,
             "seed": scenario.seed,
             "settings": settings_dict(scenario),
@@ -154,11 +161,33 @@ def write_timeseries(path, result: RunResult) -> None:
     tmp = path.with_suffix(".tmp")
     with open(tmp, "w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(["time", "reference_input", "reference_output", "angle_measured", "angle",
-                    "voltage", "voltage_command", "best_cost", "unfired", "mass"])
-        for row in zip(result.t, result.r, result.yr, result.y, result.theta, result.u,
-                       result.u_command, result.best_cost, result.unfired.astype(int), result.mass,
-                       strict=True):
+        w.writerow(
+            [
+                "time",
+                "reference_input",
+                "reference_output",
+                "angle_measured",
+                "angle",
+                "voltage",
+                "voltage_command",
+                "best_cost",
+                "unfired",
+                "mass",
+            ]
+        )
+        for row in zip(
+            result.t,
+            result.r,
+            result.yr,
+            result.y,
+            result.theta,
+            result.u,
+            result.u_command,
+            result.best_cost,
+            result.unfired.astype(int),
+            result.mass,
+            strict=True,
+        ):
             w.writerow([f"{v:.10g}" if isinstance(v, float) else v for v in map(_py, row)])
     os.replace(tmp, path)
 
@@ -187,19 +216,37 @@ def scenario_figures(scenario: Scenario, result: RunResult, out_dir) -> list:
     out_dir = Path(out_dir)
     loop = scenario.loop
     period = loop.reference.period
-    files = [plots.plot_tracking(result, out_dir / f"{scenario.name}.png",
-                                 title=f"{scenario.name}: whole run", disturbances=loop.disturbances)]
+    files = [
+        plots.plot_tracking(
+            result,
+            out_dir / f"{scenario.name}.png",
+            title=f"{scenario.name}: whole run",
+            disturbances=loop.disturbances,
+        )
+    ]
     if loop.disturbances and result.n:
         d = loop.disturbances[0]
-        files.append(plots.plot_tracking(
-            result, out_dir / f"{scenario.name}-after-change.png",
-            title=f"{scenario.name}: immediately after the change at t = {d.time:g} s",
-            t0=d.time - period / 4, t1=d.time + period * 1.25, disturbances=loop.disturbances))
+        files.append(
+            plots.plot_tracking(
+                result,
+                out_dir / f"{scenario.name}-after-change.png",
+                title=f"{scenario.name}: immediately after the change at t = {d.time:g} s",
+                t0=d.time - period / 4,
+                t1=d.time + period * 1.25,
+                disturbances=loop.disturbances,
+            )
+        )
         t_end = result.t[-1]
-        files.append(plots.plot_tracking(
-            result, out_dir / f"{scenario.name}-converged.png",
-            title=f"{scenario.name}: after re-convergence (last period)",
-            t0=t_end - period, t1=t_end, disturbances=()))
+        files.append(
+            plots.plot_tracking(
+                result,
+                out_dir / f"{scenario.name}-converged.png",
+                title=f"{scenario.name}: after re-convergence (last period)",
+                t0=t_end - period,
+                t1=t_end,
+                disturbances=(),
+            )
+        )
     return files
 
 
@@ -254,12 +301,23 @@ def identification_experiment(
         "train_unfired": result.unfired,
         "mode": config.mode,
         "rules": config.n_rules,
-        "regressor": {"y_lags": list(spec.y_lags), "u_lags": list(spec.u_lags),
-                      "coordinates": spec.coordinates},
+        "regressor": {
+            "y_lags": list(spec.y_lags),
+            "u_lags": list(spec.u_lags),
+            "coordinates": spec.coordinates,
+        },
         "target_std_V": float(np.std(t)),
     }
-    return {"X": X, "t": t, "time": time_train, "Xv": Xv, "tv": tv, "time_val": time_val,
-            "result": result, "summary": _clean(summary)}
+    return {
+        "X": X,
+        "t": t,
+        "time": time_train,
+        "Xv": Xv,
+        "tv": tv,
+        "time_val": time_val,
+        "result": result,
+        "summary": _clean(summary),
+    }
 
 
 def write_identification(exp: dict, config: IdentifierConfig, out_dir, *, prefix: str = "identification"):
@@ -271,12 +329,26 @@ def write_identification(exp: dict, config: IdentifierConfig, out_dir, *, prefix
     gens = sorted(g for g in result.snapshots if g > 0)
     for g in gens:
         sys_g = config.system(result.snapshots[g], result.scaling)
-        files.append(plots.plot_identification_snapshot(
-            tt, t, sys_g(X), g, out_dir / f"{prefix}-gen{g}.png",
-            title_extra=f" (training data, MSE {np.mean((sys_g(X) - t) ** 2):.3g} V$^2$)"))
-    files.append(plots.plot_identification_snapshot(
-        exp["time_val"], exp["tv"], result.system(exp["Xv"]), gens[-1] if gens else 0,
-        out_dir / f"{prefix}-validation.png", title_extra=" (fresh validation data)"))
+        files.append(
+            plots.plot_identification_snapshot(
+                tt,
+                t,
+                sys_g(X),
+                g,
+                out_dir / f"{prefix}-gen{g}.png",
+                title_extra=f" (training data, MSE {np.mean((sys_g(X) - t) ** 2):.3g} V$^2$)",
+            )
+        )
+    files.append(
+        plots.plot_identification_snapshot(
+            exp["time_val"],
+            exp["tv"],
+            result.system(exp["Xv"]),
+            gens[-1] if gens else 0,
+            out_dir / f"{prefix}-validation.png",
+            title_extra=" (fresh validation data)",
+        )
+    )
     files.append(plots.plot_cost_history({"best cost": result.best_cost}, out_dir / f"{prefix}-cost.png"))
     result.system.save(out_dir / f"{prefix}-model.json")
     return files

@@ -526,7 +526,9 @@ class FuzzySystem:
             with open(path, encoding="utf-8") as fh:
                 text = fh.read()
         except UnicodeDecodeError:
-            raise ValueError(f"{path}: not a fuzzy-system JSON file (not UTF-8 text; a binary file?)") from None
+            raise ValueError(
+                f"{path}: not a fuzzy-system JSON file (not UTF-8 text; a binary file?)"
+            ) from None
         try:
             data = json.loads(text)
         except json.JSONDecodeError as exc:

@@ -243,7 +243,11 @@ class IdentifierConfig:
     max_width: float = 4.0
 
     def __post_init__(self):
-        if isinstance(self.n_rules, bool) or not isinstance(self.n_rules, int) or not 1 <= self.n_rules <= 1000:
+        if (
+            isinstance(self.n_rules, bool)
+            or not isinstance(self.n_rules, int)
+            or not 1 <= self.n_rules <= 1000
+        ):
             raise ValueError(f"identifier.rules must be an integer in [1, 1000], got {self.n_rules!r}")
         if (self.consequent == "linear" or self.mode == "hybrid") and self.n_rules * (
             self.regressor.n_inputs + 1 if self.consequent == "linear" else 1
@@ -257,12 +261,21 @@ class IdentifierConfig:
         if self.consequent not in ("constant", "linear"):
             raise ValueError(f"identifier.consequent must be 'constant' or 'linear', got {self.consequent!r}")
         if self.consequent == "linear" and self.mode != "hybrid":
-            raise ValueError("identifier.consequent = 'linear' needs identifier.mode = 'hybrid' (the slopes "
-                             "are solved by least squares)")
+            raise ValueError(
+                "identifier.consequent = 'linear' needs identifier.mode = 'hybrid' (the slopes "
+                "are solved by least squares)"
+            )
         if self.init not in ("diagonal", "data", "grid"):
             raise ValueError(f"identifier.init must be 'diagonal', 'data' or 'grid', got {self.init!r}")
-        for name in ("ridge", "init_width", "center_sigma", "width_sigma", "output_sigma", "min_width",
-                     "max_width"):
+        for name in (
+            "ridge",
+            "init_width",
+            "center_sigma",
+            "width_sigma",
+            "output_sigma",
+            "min_width",
+            "max_width",
+        ):
             value = getattr(self, name)
             positive = name not in ("ridge", "center_sigma", "width_sigma", "output_sigma")
             bad = isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value)
@@ -277,8 +290,16 @@ class IdentifierConfig:
     @classmethod
     def paper(cls) -> IdentifierConfig:
         """The paper's configuration: its regressor, pure GA, its GA preset, diagonal initial rules."""
-        return cls(n_rules=60, regressor=PAPER_REGRESSOR, ga=GAConfig.paper(), mode="ga", consequent="constant",
-                   init="diagonal", init_width=0.5, ridge=1e-3)
+        return cls(
+            n_rules=60,
+            regressor=PAPER_REGRESSOR,
+            ga=GAConfig.paper(),
+            mode="ga",
+            consequent="constant",
+            init="diagonal",
+            init_width=0.5,
+            ridge=1e-3,
+        )
 
     @property
     def n_inputs(self) -> int:
@@ -308,8 +329,12 @@ class IdentifierConfig:
     def system(self, genes, scaling: InputScaling, **kwargs) -> fuzzy.FuzzySystem:
         """The fuzzy system of one chromosome, with its input scaling."""
         c, w, y, a = self.decode(genes)
-        common = dict(input_offset=scaling.offset, input_scale=scaling.scale,
-                      input_names=self.regressor.input_names(), **kwargs)
+        common = dict(
+            input_offset=scaling.offset,
+            input_scale=scaling.scale,
+            input_names=self.regressor.input_names(),
+            **kwargs,
+        )
         if self.linear:
             return LinearFuzzySystem(c, w, y, slopes=a, **common)
         return fuzzy.FuzzySystem(c, w, y, **common)
@@ -462,8 +487,16 @@ class Identifier:
         state = init_state(genes, cost, config.ga, sigma=sigma, lower=lower, upper=upper)
         return cls(config, scaling, state)
 
-    def generation(self, Xn: np.ndarray, t: np.ndarray, rng: np.random.Generator, *, moved: bool,
-                   weights=None, prior=None) -> int:
+    def generation(
+        self,
+        Xn: np.ndarray,
+        t: np.ndarray,
+        rng: np.random.Generator,
+        *,
+        moved: bool,
+        weights=None,
+        prior=None,
+    ) -> int:
         """One GA generation on normalized data; returns unfired samples of the best chromosome.
 
         With ``moved`` (the online window moved since the last call), the survivors (the elite

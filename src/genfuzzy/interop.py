@@ -408,7 +408,11 @@ def from_fll(text: str) -> FuzzySystem:
             slopes[rule] = np.asarray(k[:n_inputs]) * scale
             outputs[rule] = k[n_inputs] + np.sum(slopes[rule] * (offset / scale + centers[rule]))
         return LinearFuzzySystem(
-            centers=centers, widths=widths, outputs=outputs, slopes=slopes, input_offset=offset,
+            centers=centers,
+            widths=widths,
+            outputs=outputs,
+            slopes=slopes,
+            input_offset=offset,
             input_scale=scale,
             input_names=tuple(variable["description"] or variable["name"] for variable in inputs),
             output_name=output["description"] or output["name"],

@@ -225,8 +225,9 @@ class RunResult:
         return 1e3 * self.loop_seconds / max(self.n, 1)
 
 
-def warm_start(config: LoopConfig, rng: np.random.Generator, scaling_rows: np.ndarray | None = None,
-               stop=None):
+def warm_start(
+    config: LoopConfig, rng: np.random.Generator, scaling_rows: np.ndarray | None = None, stop=None
+):
     """Offline identification on excitation data: the identifier the online loop starts from.
 
     Returns the :class:`Identifier` (whole population), a dict describing the warm start, and
@@ -243,8 +244,16 @@ def warm_start(config: LoopConfig, rng: np.random.Generator, scaling_rows: np.nd
     rows = X if scaling_rows is None else np.concatenate([X, scaling_rows])
     scaling = fit_scaling(rows)
     if config.warm_generations > 0:
-        result = identify(X, t, ident_cfg, id_rng, config.warm_generations, scaling=scaling, snapshot_at=(),
-                          callback=None if stop is None else (lambda g, cost: bool(stop())))
+        result = identify(
+            X,
+            t,
+            ident_cfg,
+            id_rng,
+            config.warm_generations,
+            scaling=scaling,
+            snapshot_at=(),
+            callback=None if stop is None else (lambda g, cost: bool(stop())),
+        )
         ident = Identifier(ident_cfg, scaling, result.state)
         info = {
             "generations": len(result.best_cost) - 1,
@@ -283,8 +292,13 @@ def _exact_inverse_voltage(params: ArmParams, yr_derivs: np.ndarray) -> float:
     """Equation (1) with the true parameters: V = C3 th''' + C2 th'' + C1 th' + C0."""
     th, d1, d2, d3 = yr_derivs
     m, d, J, B = params.mass, params.length, params.inertia, params.friction
-    Ra, La, Ke, Kt, g = (params.resistance, params.inductance, params.back_emf, params.torque_constant,
-                         params.gravity)
+    Ra, La, Ke, Kt, g = (
+        params.resistance,
+        params.inductance,
+        params.back_emf,
+        params.torque_constant,
+        params.gravity,
+    )
     jt = m * d * d + J
     kl = 1.0 / Kt
     c3 = kl * La * jt
@@ -348,8 +362,9 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None) -> RunResul
         system = ident.best_system()
         if config.online_mutation_scale != 1.0:
             ga = ident.config.ga
-            ident.config = replace(ident.config, ga=replace(
-                ga, mutation_scale=ga.mutation_scale * config.online_mutation_scale))
+            ident.config = replace(
+                ident.config, ga=replace(ga, mutation_scale=ga.mutation_scale * config.online_mutation_scale)
+            )
     elif config.controller == "exact":
         derivs = reference_derivatives(config.reference, dt, n)
 
@@ -401,8 +416,10 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None) -> RunResul
                     if prior is not None and config.prior_time_constant > 0:
                         _, _, yb, ab = ident.config.decode(ident.state.best_genes)
                         gain = min(1.0, dt / config.prior_time_constant)
-                        prior = (prior[0] + gain * (yb - prior[0]),
-                                 None if ab is None else prior[1] + gain * (ab - prior[1]))
+                        prior = (
+                            prior[0] + gain * (yb - prior[0]),
+                            None if ab is None else prior[1] + gain * (ab - prior[1]),
+                        )
                 out_cost[k] = ident.state.best_cost
             xq = regressor_rows(yr_h, u_h, i + 1, spec, dt)
             value, unfired = system.evaluate(xq[None, :], return_unfired=True)
@@ -471,4 +488,3 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None) -> RunResul
         loop_seconds=loop_seconds,
         warm_start=warm_info,
     )
-

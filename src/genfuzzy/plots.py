@@ -39,8 +39,9 @@ def plot_identification_snapshot(t, target, model, generation: int, path, *, tit
     return _save(fig, path)
 
 
-def plot_cost_history(histories: dict, path, *, title: str = "Identifier cost per generation (Fig. 9)",
-                      marks=()) -> Path:
+def plot_cost_history(
+    histories: dict, path, *, title: str = "Identifier cost per generation (Fig. 9)", marks=()
+) -> Path:
     """Best cost (MSE, V^2) against generation (or sample) for one or more runs, log scale."""
     fig, ax = plt.subplots(figsize=(7, 3.6))
     for label, h in histories.items():
@@ -81,7 +82,10 @@ def plot_tracking(result, path, *, title: str, disturbances=(), t0=None, t1=None
                 a.axvline(d.time, color="tab:red", ls=":", lw=1)
             ax.annotate(
                 ", ".join(f"{k} = {v:g}" for k, v in d.changes.items()),
-                (d.time, 0.02), xycoords=("data", "axes fraction"), fontsize=8, color="tab:red",
+                (d.time, 0.02),
+                xycoords=("data", "axes fraction"),
+                fontsize=8,
+                color="tab:red",
             )
     ax.legend(loc="upper right", fontsize=8)
     axu.legend(loc="upper right", fontsize=8)

@@ -69,8 +69,11 @@ def write_run_report(out_dir, data: dict, title: str) -> Path:
     out_dir = Path(out_dir)
     lines = [f"# {title}", ""]
     if not data.get("complete", False):
-        lines += ["**Incomplete run**: " + "; ".join(
-            f"{n}: {s.get('status')} ({s.get('reason')})" for n, s in data["scenarios"].items()), ""]
+        lines += [
+            "**Incomplete run**: "
+            + "; ".join(f"{n}: {s.get('status')} ({s.get('reason')})" for n, s in data["scenarios"].items()),
+            "",
+        ]
     lines += [metrics_table(data["scenarios"]), ""]
     for name, s in data["scenarios"].items():
         for suffix in ("", "-after-change", "-converged"):
@@ -91,25 +94,40 @@ def write_paper_report(out_dir, data: dict, scenarios: dict, seeds) -> Path:
     lines += [f"Seeds: {list(seeds)}. Total wall time: {data.get('seconds', 0):.1f} s.", ""]
     lines += ["## Identification (Figs. 6-9)", ""]
     if data.get("identification"):
-        lines += ["| configuration | generations | train NRMSE | validation NRMSE | validation RMSE (V) | s |",
-                  "|---|---|---|---|---|---|"]
+        lines += [
+            "| configuration | generations | train NRMSE | validation NRMSE | validation RMSE (V) | s |",
+            "|---|---|---|---|---|---|",
+        ]
         for name, s in data["identification"].items():
-            lines.append(f"| {name} | {s['generations']} | {s['train_nrmse']:.4f} | {s['validation_nrmse']:.4f}"
-                         f" | {s['validation_rmse']:.3f} | {s['seconds']:.1f} |")
+            lines.append(
+                f"| {name} | {s['generations']} | {s['train_nrmse']:.4f} | {s['validation_nrmse']:.4f}"
+                f" | {s['validation_rmse']:.3f} | {s['seconds']:.1f} |"
+            )
         lines.append("")
         for name in data["identification"]:
-            for suffix in ("gen5", "gen20", f"gen{data['identification'][name]['generations']}", "validation",
-                           "cost"):
+            for suffix in (
+                "gen5",
+                "gen20",
+                f"gen{data['identification'][name]['generations']}",
+                "validation",
+                "cost",
+            ):
                 f = out_dir / f"identification-{name}-{suffix}.png"
                 if f.exists():
                     lines.append(f"![identification {name} {suffix}]({f.name})")
             lines.append("")
     lines += ["## Control (Figs. 10-16)", "", metrics_table(data["scenarios"]), ""]
     if len(seeds) > 1:
-        lines += ["### Over seeds (median / worst)", "",
-                  "| scenario | RMSE nominal | RMSE final | recovery (s) |", "|---|---|---|---|"]
-        stats = {k: seed_statistics(data["scenarios"], k) for k in ("rmse_nominal", "rmse_final",
-                                                                    "recovery_time_s")}
+        lines += [
+            "### Over seeds (median / worst)",
+            "",
+            "| scenario | RMSE nominal | RMSE final | recovery (s) |",
+            "|---|---|---|---|",
+        ]
+        stats = {
+            k: seed_statistics(data["scenarios"], k)
+            for k in ("rmse_nominal", "rmse_final", "recovery_time_s")
+        }
         for name in stats["rmse_final"]:
             cells = []
             for k in ("rmse_nominal", "rmse_final", "recovery_time_s"):
@@ -125,8 +143,14 @@ def write_paper_report(out_dir, data: dict, scenarios: dict, seeds) -> Path:
         lines.append("")
     any_summary = next(iter(data["scenarios"].values()), None)
     if any_summary:
-        lines += ["## Settings (nominal scenario)", "", "```json",
-                  json.dumps(any_summary.get("settings"), indent=1), "```", ""]
+        lines += [
+            "## Settings (nominal scenario)",
+            "",
+            "```json",
+            json.dumps(any_summary.get("settings"), indent=1),
+            "```",
+            "",
+        ]
     path = out_dir / "report.md"
     path.write_text("\n".join(lines) + "\n")
     return path

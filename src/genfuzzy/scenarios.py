@@ -108,12 +108,16 @@ def _number(key: str, value, *, low=None, high=None, low_open=False, integer=Fal
     except OverflowError:  # an integer beyond float range (valid TOML)
         finite = False
     if not finite:
-        raise ValueError(f"{key} must be a finite number" + (f" <= {high}" if high is not None else "")
-                         + f", got {value!r:.40}")
+        raise ValueError(
+            f"{key} must be a finite number"
+            + (f" <= {high}" if high is not None else "")
+            + f", got {value!r:.40}"
+        )
     if low is not None and (value < low or (low_open and value == low)):
         bound = f"> {low}" if low_open else f">= {low}"
-        raise ValueError(f"{key} must be {bound}" + (f" and <= {high}" if high is not None else "")
-                         + f", got {value!r}")
+        raise ValueError(
+            f"{key} must be {bound}" + (f" and <= {high}" if high is not None else "") + f", got {value!r}"
+        )
     if high is not None and value > high:
         raise ValueError(f"{key} must be <= {high}, got {value!r}")
     return value
@@ -125,9 +129,7 @@ def _check_keys(table: str, data, allowed) -> None:
     for key in data:
         if key not in allowed:
             prefix = f"{table}." if table else ""
-            raise ValueError(
-                f"unknown setting '{prefix}{key}' (allowed: {', '.join(sorted(allowed))})"
-            )
+            raise ValueError(f"unknown setting '{prefix}{key}' (allowed: {', '.join(sorted(allowed))})")
 
 
 def _plant(data: dict, key: str, base: ArmParams | None = None) -> ArmParams:
@@ -162,8 +164,10 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
             raise ValueError(f"name must be a non-empty string, got {top['name']!r}")
         name = top["name"]
     if not name or name.startswith(".") or not set(name) <= NAME_CHARS:
-        raise ValueError(f"name must be a file-name-safe string of letters, digits and ._@+=,- not starting "
-                         f"with '.', got {name!r}")
+        raise ValueError(
+            f"name must be a file-name-safe string of letters, digits and ._@+=,- not starting "
+            f"with '.', got {name!r}"
+        )
 
     plant = _plant(data.get("plant", {}), "plant")
 
@@ -193,8 +197,9 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
         if key in ga_data:
             _number(f"ga.{key}", ga_data[key], low=low, high=high, integer=integer)
     try:
-        ga = GAConfig.from_mapping({"preset": ga_data.get("preset", preset), **{
-            k: v for k, v in ga_data.items() if k != "preset"}})
+        ga = GAConfig.from_mapping(
+            {"preset": ga_data.get("preset", preset), **{k: v for k, v in ga_data.items() if k != "preset"}}
+        )
     except (ValueError, TypeError) as exc:
         raise ValueError(f"ga: {exc}") from None
     reg = base_ident.regressor
@@ -212,11 +217,29 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
         raise ValueError(f"identifier.wrap must be true or false, got {reg_kwargs['wrap']!r}")
     regressor = RegressorSpec(**{**reg.__dict__, **reg_kwargs}) if reg_kwargs else reg
     ident_kwargs = {}
-    for key in ("mode", "consequent", "ridge", "init", "init_width", "center_sigma", "width_sigma",
-                "output_sigma", "min_width", "max_width"):
+    for key in (
+        "mode",
+        "consequent",
+        "ridge",
+        "init",
+        "init_width",
+        "center_sigma",
+        "width_sigma",
+        "output_sigma",
+        "min_width",
+        "max_width",
+    ):
         if key in ident_data:
             ident_kwargs[key] = ident_data[key]
-    for key in ("ridge", "init_width", "center_sigma", "width_sigma", "output_sigma", "min_width", "max_width"):
+    for key in (
+        "ridge",
+        "init_width",
+        "center_sigma",
+        "width_sigma",
+        "output_sigma",
+        "min_width",
+        "max_width",
+    ):
         if key in ident_data:
             _number(f"identifier.{key}", ident_data[key], low=0, high=1e6)
     if "rules" in ident_data:
@@ -224,34 +247,60 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
         ident_kwargs["n_rules"] = ident_data["rules"]
     identifier = replace(base_ident, regressor=regressor, ga=ga, **ident_kwargs)
     defaults = IDENTIFIER_KEYS
-    window = _number("identifier.window", ident_data.get("window", defaults["window"]), low=1, high=10**6,
-                     integer=True)
+    window = _number(
+        "identifier.window", ident_data.get("window", defaults["window"]), low=1, high=10**6, integer=True
+    )
     min_window = max(2 * identifier.n_inputs, regressor.max_lag + 1)
     if window < min_window:
         raise ValueError(
             f"identifier.window must be at least {min_window} rows for these lags and inputs, got {window}"
         )
-    gps = _number("identifier.generations_per_sample",
-                  ident_data.get("generations_per_sample", defaults["generations_per_sample"]),
-                  low=0, high=1000, integer=True)
-    warm = _number("identifier.warm_generations",
-                   ident_data.get("warm_generations", defaults["warm_generations"]),
-                   low=0, high=10**6, integer=True)
+    gps = _number(
+        "identifier.generations_per_sample",
+        ident_data.get("generations_per_sample", defaults["generations_per_sample"]),
+        low=0,
+        high=1000,
+        integer=True,
+    )
+    warm = _number(
+        "identifier.warm_generations",
+        ident_data.get("warm_generations", defaults["warm_generations"]),
+        low=0,
+        high=10**6,
+        integer=True,
+    )
     if preset == "paper":  # the paper's pure GA: no least squares, full online mutation steps
         defaults = {**defaults, "ridge_target": "previous", "prior_time_constant": 0.0}
-    online_scale = _number("identifier.online_mutation_scale",
-                           ident_data.get("online_mutation_scale",
-                                          1.0 if preset == "paper" else defaults["online_mutation_scale"]),
-                           low=0, high=100)
-    anchor_rows = _number("identifier.anchor_rows", ident_data.get("anchor_rows", defaults["anchor_rows"]),
-                          low=0, high=10**6, integer=True)
+    online_scale = _number(
+        "identifier.online_mutation_scale",
+        ident_data.get(
+            "online_mutation_scale", 1.0 if preset == "paper" else defaults["online_mutation_scale"]
+        ),
+        low=0,
+        high=100,
+    )
+    anchor_rows = _number(
+        "identifier.anchor_rows",
+        ident_data.get("anchor_rows", defaults["anchor_rows"]),
+        low=0,
+        high=10**6,
+        integer=True,
+    )
     ridge_target = ident_data.get("ridge_target", defaults["ridge_target"])
     if ridge_target not in ("previous", "warm"):
         raise ValueError(f"identifier.ridge_target must be 'previous' or 'warm', got {ridge_target!r}")
-    prior_tc = _number("identifier.prior_time_constant",
-                       ident_data.get("prior_time_constant", defaults["prior_time_constant"]), low=0, high=1e7)
-    anchor_weight = _number("identifier.anchor_weight",
-                            ident_data.get("anchor_weight", defaults["anchor_weight"]), low=0, high=1e6)
+    prior_tc = _number(
+        "identifier.prior_time_constant",
+        ident_data.get("prior_time_constant", defaults["prior_time_constant"]),
+        low=0,
+        high=1e7,
+    )
+    anchor_weight = _number(
+        "identifier.anchor_weight",
+        ident_data.get("anchor_weight", defaults["anchor_weight"]),
+        low=0,
+        high=1e6,
+    )
 
     ex_data = data.get("excitation", {})
     ex_names = [f.name for f in fields(ExcitationConfig)]
@@ -262,11 +311,15 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
     if excitation.hold_min > excitation.hold_max:
         raise ValueError("excitation.hold_min must not exceed excitation.hold_max")
     if excitation.hold_min < dt:
-        raise ValueError(f"excitation.hold_min must be at least one sample (dt = {dt} s), got {excitation.hold_min}")
+        raise ValueError(
+            f"excitation.hold_min must be at least one sample (dt = {dt} s), got {excitation.hold_min}"
+        )
     min_ex = (regressor.max_lag + 4 * identifier.n_rules + 10) * dt
     if excitation.duration < min_ex:
-        raise ValueError(f"excitation.duration must be at least {min_ex:g} s (enough rows for "
-                         f"{identifier.n_rules} rules at dt = {dt}), got {excitation.duration}")
+        raise ValueError(
+            f"excitation.duration must be at least {min_ex:g} s (enough rows for "
+            f"{identifier.n_rules} rules at dt = {dt}), got {excitation.duration}"
+        )
 
     pid_data = data.get("pid", {})
     _check_keys("pid", pid_data, PID_KEYS)
@@ -317,9 +370,11 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
     for label, params_i in param_sets:
         tau = params_i.inductance / params_i.resistance
         if tau < dt / DEFAULT_SUBSTEPS / 2.5:
-            raise ValueError(f"{label}.inductance / {label}.resistance (the armature time constant, "
-                             f"{tau:.3g} s) must be at least {dt / DEFAULT_SUBSTEPS / 2.5:.3g} s at dt = {dt} s "
-                             f"for the integrator to be stable")
+            raise ValueError(
+                f"{label}.inductance / {label}.resistance (the armature time constant, "
+                f"{tau:.3g} s) must be at least {dt / DEFAULT_SUBSTEPS / 2.5:.3g} s at dt = {dt} s "
+                f"for the integrator to be stable"
+            )
     if duration < reference.period:
         raise ValueError(
             f"duration ({duration} s) must be at least one reference period (reference.period = "

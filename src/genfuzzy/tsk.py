@@ -28,8 +28,9 @@ def n_genes_linear(n_rules: int, n_inputs: int) -> int:
 def encode_linear(centers, widths, outputs, slopes) -> np.ndarray:
     """Genes (..., G): [centers, widths, outputs] as :func:`fuzzy.encode`, then slopes rule-major."""
     slopes = np.asarray(slopes, dtype=np.float64)
-    return np.concatenate([encode(centers, widths, outputs), slopes.reshape(slopes.shape[:-2] + (-1,))],
-                          axis=-1)
+    return np.concatenate(
+        [encode(centers, widths, outputs), slopes.reshape(slopes.shape[:-2] + (-1,))], axis=-1
+    )
 
 
 def decode_linear(genes, n_rules: int, n_inputs: int):
@@ -37,7 +38,9 @@ def decode_linear(genes, n_rules: int, n_inputs: int):
     genes = np.asarray(genes, dtype=np.float64)
     g0 = n_genes(n_rules, n_inputs)
     if genes.shape[-1] != n_genes_linear(n_rules, n_inputs):
-        raise ValueError(f"genes must have {n_genes_linear(n_rules, n_inputs)} entries, got {genes.shape[-1]}")
+        raise ValueError(
+            f"genes must have {n_genes_linear(n_rules, n_inputs)} entries, got {genes.shape[-1]}"
+        )
     c, w, y = decode(genes[..., :g0], n_rules, n_inputs)
     return c, w, y, genes[..., g0:].reshape(genes.shape[:-1] + (n_rules, n_inputs))
 
@@ -81,9 +84,14 @@ class LinearFuzzySystem(FuzzySystem):
         xa = np.asarray(x, dtype=np.float64)
         if not np.all(np.isfinite(xa)):
             raise ValueError("x must be finite")
-        out, unfired = evaluate_linear(self.centers[None], self.widths[None], self.outputs[None],
-                                       self.slopes[None], np.atleast_2d(self.normalize(xa)),
-                                       return_unfired=True)
+        out, unfired = evaluate_linear(
+            self.centers[None],
+            self.widths[None],
+            self.outputs[None],
+            self.slopes[None],
+            np.atleast_2d(self.normalize(xa)),
+            return_unfired=True,
+        )
         out, unfired = out[0], unfired[0]
         if xa.ndim == 1:
             out, unfired = float(out[0]), bool(unfired[0])
@@ -106,9 +114,17 @@ class LinearFuzzySystem(FuzzySystem):
             slopes = [rule["slopes"] for rule in data["rules"]]
         except (KeyError, TypeError):
             raise ValueError("a linear fuzzy system needs 'slopes' in every rule") from None
-        return cls(base.centers, base.widths, base.outputs, input_offset=base.input_offset,
-                   input_scale=base.input_scale, input_names=base.input_names,
-                   output_name=base.output_name, metadata=base.metadata, slopes=slopes)
+        return cls(
+            base.centers,
+            base.widths,
+            base.outputs,
+            input_offset=base.input_offset,
+            input_scale=base.input_scale,
+            input_names=base.input_names,
+            output_name=base.output_name,
+            metadata=base.metadata,
+            slopes=slopes,
+        )
 
     @classmethod
     def load(cls, path) -> LinearFuzzySystem:
