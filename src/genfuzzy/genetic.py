@@ -466,7 +466,10 @@ def intermediate_crossover(
     if shape is None:
         raise ValueError(f"alpha_per must be one of {', '.join(map(repr, ALPHA_PER))}; got {per!r}")
     alpha = rng.uniform(alpha_low, alpha_high, size=shape)
-    return p1 + alpha * (p2 - p1)
+    child = np.subtract(p2, p1)  # p1 + alpha (p2 - p1), one temporary instead of three
+    child *= alpha
+    child += p1
+    return child
 
 
 def mutate(
@@ -507,13 +510,12 @@ def mutate(
             f"got {distribution!r}"
         )
 
-    def noise(shape):
-        if distribution == "gaussian":
-            return rng.standard_normal(shape)
-        return rng.uniform(-1.0, 1.0, size=shape)
+    noise = _noise(distribution, rng)
+    return _mutate_into(np.array(children, dtype=np.float64), sigma, rate, per, noise, rng)
 
-    n, n_genes = children.shape
-    out = np.array(children, dtype=np.float64)
+
+def _mutate_into(out: np.ndarray, sigma, rate, per, noise, rng) -> np.ndarray:
+    n, n_genes = out.shape
     if per == "child":
         rows = np.flatnonzero(rng.random(n) < rate)
         out[rows] += noise((rows.size, n_genes)) * sigma
@@ -523,6 +525,12 @@ def mutate(
     rows, cols = np.divmod(flat, n_genes)
     out[rows, cols] += noise(rows.size) * sigma[cols]
     return out
+
+
+def _noise(distribution: str, rng: np.random.Generator):
+    if distribution == "gaussian":
+        return rng.standard_normal
+    return lambda shape: rng.uniform(-1.0, 1.0, size=shape)
 
 
 def _bernoulli_positions(n: int, p: float, rng: np.random.Generator) -> np.ndarray:
@@ -567,12 +575,12 @@ def ask(state: GAState, config: GAConfig, rng: np.random.Generator) -> np.ndarra
     p1 = state.genes[parents[:n]]
     p2 = state.genes[parents[n:]]
     children = intermediate_crossover(p1, p2, config.alpha_low, config.alpha_high, config.alpha_per, rng)
-    children = mutate(
+    children = _mutate_into(  # in place: the children are a fresh array
         children,
         config.mutation_scale * state.sigma,
         config.mutation_rate,
         config.mutation_per,
-        config.mutation_distribution,
+        _noise(config.mutation_distribution, rng),
         rng,
     )
     np.maximum(children, state.lower, out=children)  # np.clip is slower for small arrays
