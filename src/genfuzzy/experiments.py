@@ -216,10 +216,12 @@ def scenario_figures(scenario: Scenario, result: RunResult, out_dir) -> list:
     out_dir = Path(out_dir)
     loop = scenario.loop
     period = loop.reference.period
+    pose = pose_output(result)
     files = [
         plots.plot_tracking(
             result,
             out_dir / f"{scenario.name}.png",
+            angle=pose,
             title=f"{scenario.name}: whole run",
             disturbances=loop.disturbances,
         )
@@ -230,6 +232,7 @@ def scenario_figures(scenario: Scenario, result: RunResult, out_dir) -> list:
             plots.plot_tracking(
                 result,
                 out_dir / f"{scenario.name}-after-change.png",
+                angle=pose,
                 title=f"{scenario.name}: immediately after the change at t = {d.time:g} s",
                 t0=d.time - period / 4,
                 t1=d.time + period * 1.25,
@@ -241,6 +244,7 @@ def scenario_figures(scenario: Scenario, result: RunResult, out_dir) -> list:
             plots.plot_tracking(
                 result,
                 out_dir / f"{scenario.name}-converged.png",
+                angle=pose,
                 title=f"{scenario.name}: after re-convergence (last period)",
                 t0=t_end - period,
                 t1=t_end,

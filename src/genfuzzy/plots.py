@@ -58,9 +58,14 @@ def plot_cost_history(
     return _save(fig, path)
 
 
-def plot_tracking(result, path, *, title: str, disturbances=(), t0=None, t1=None) -> Path:
-    """Plant output and reference-model output (rad), and the voltage (V), over [t0, t1]."""
+def plot_tracking(result, path, *, title: str, disturbances=(), t0=None, t1=None, angle=None) -> Path:
+    """Plant output and reference-model output (rad), and the voltage (V), over [t0, t1].
+
+    ``angle`` replaces ``result.theta`` (e.g. the pose with full turns removed).
+    """
     t = result.t
+    theta = result.theta if angle is None else angle
+    turns = angle is not None and not np.allclose(angle, result.theta)
     sel = np.ones(t.size, dtype=bool)
     if t0 is not None:
         sel &= t >= t0
@@ -68,7 +73,8 @@ def plot_tracking(result, path, *, title: str, disturbances=(), t0=None, t1=None
         sel &= t <= t1
     fig, (ax, axu) = plt.subplots(2, 1, figsize=(8, 5), sharex=True, height_ratios=[2, 1])
     ax.plot(t[sel], result.yr[sel], color="k", lw=1.2, label="reference model output $y_r$")
-    ax.plot(t[sel], result.theta[sel], color="tab:blue", lw=1.0, ls="--", label="plant output $\\theta$")
+    label = "plant output $\\theta$" + (" (as a pose: full turns removed)" if turns else "")
+    ax.plot(t[sel], theta[sel], color="tab:blue", lw=1.0, ls="--", label=label)
     ax.set_ylabel("angle (rad)")
     ax.set_title(title)
     ax.grid(alpha=0.3)
