@@ -445,6 +445,19 @@ def _cmd_compare(args) -> int:
     return 0 if data["complete"] else 1
 
 
+def _cmd_animate(args) -> int:
+    from .animation import animate_run
+
+    try:
+        info = animate_run(args.timeseries, args.output, max_frames=args.max_frames, fps=args.fps)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    except OSError as exc:
+        raise UsageError(f"cannot write {args.output!r}: {exc.strerror or exc}") from None
+    print(f"wrote {info['path']} ({info['frames']} frames, {info['samples_per_frame']} samples each)")
+    return 0
+
+
 def _run_one_result(scenario):
     from .experiments import run_scenario
 
@@ -498,6 +511,13 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
     sp.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     sp.set_defaults(func=_cmd_compare)
+
+    sp = sub.add_parser("animate", help="animate a run's time series (GIF or MP4)")
+    sp.add_argument("timeseries", help="a run's <name>.csv")
+    sp.add_argument("output", help=".gif (or .mp4 with ffmpeg)")
+    sp.add_argument("--max-frames", type=int, default=300)
+    sp.add_argument("--fps", type=int, default=15)
+    sp.set_defaults(func=_cmd_animate)
 
     from . import sweep
 
