@@ -115,8 +115,20 @@ def plot_overlay(results: dict, path, *, title: str, disturbances=(), t0=None, t
     ax.plot(t[sel], first.yr[sel], color="k", lw=1.5, label="reference model output")
     for label, res in results.items():
         s = sel[: res.t.size]
-        ax.plot(res.t[s], res.theta[s], lw=1.0, label=label)
+        pose = res.yr + (res.theta - res.yr + np.pi) % (2 * np.pi) - np.pi  # full turns removed
+        diverged = getattr(res, "status", "complete") == "diverged"
+        ax.plot(res.t[s], pose[s], lw=1.0, label=label + (" (diverged)" if diverged else ""))
         axu.plot(res.t[s], res.u[s], lw=0.8, label=label)
+    # A diverging baseline must not flatten the others: the axes span the reference and the
+    # voltages of the runs that stayed bounded.
+    span = float(np.max(np.abs(first.yr[sel]))) if sel.any() else 1.0
+    ax.set_ylim(-1.6 * span - 0.2, 1.6 * span + 0.2)
+    bounded = [
+        np.max(np.abs(r.u)) for r in results.values() if getattr(r, "status", "") != "diverged" and r.n
+    ]
+    if bounded:
+        vmax = 1.15 * max(bounded)
+        axu.set_ylim(-vmax, vmax)
     for d in disturbances:
         for a in (ax, axu):
             a.axvline(d.time, color="tab:red", ls=":", lw=1)
