@@ -55,9 +55,11 @@ def test_stop_keeps_everything_so_far():
         return "interrupted by test" if len(calls) >= 25 else ""
 
     res = run_online(sc.loop, 0, stop=stop)
-    assert res.status == "interrupted" and res.status_sample == 24 and res.n == 25
+    # The flag is polled during the warm start (once per generation) and after every sample.
+    n = 25 - sc.loop.warm_generations
+    assert res.status == "interrupted" and res.status_sample == n - 1 and res.n == n
     assert res.reason == "interrupted by test"
-    assert all(getattr(res, f).shape == (25,) for f in ("t", "theta", "u", "yr"))
+    assert all(getattr(res, f).shape == (n,) for f in ("t", "theta", "u", "yr", "sensor"))
 
 
 def test_diverging_plant_is_reported_not_raised():
@@ -87,6 +89,7 @@ def _constructed(errors_per_period, period=4.0, dt=0.05, disturbance=None):
         best_cost=zeros,
         unfired=np.zeros(n, bool),
         mass=zeros + 2,
+        sensor=np.zeros(n, np.int8),
         status="complete",
         status_sample=None,
         reason="",
@@ -125,3 +128,41 @@ def test_pose_output_treats_full_turns_as_the_same_pose():
 
     res = replace(res, theta=res.yr + 2 * np.pi + 0.01)
     np.testing.assert_allclose(pose_output(res) - res.yr, 0.01, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "faults, flag",
+    [
+        ({"dropout_rate": 0.05}, 1),
+        ({"spike_rate": 0.05, "spike_size": 3.0}, 2),
+        ({"stuck_at": 3.0, "stuck_for": 2.0}, 3),
+    ],
+)
+def test_sensor_faults_are_flagged_and_the_loop_goes_on(faults, flag):
+    sc = _scenario(faults=faults)
+    res = run_online(sc.loop, 0)
+    assert res.status == "complete" and res.n == sc.loop.n_samples
+    assert np.count_nonzero(res.sensor == flag) > 0
+    assert np.all(np.isfinite(res.y)) and np.all(np.isfinite(res.u))
+    bad = res.sensor != 0
+    # A flagged sample is recorded as the last good measurement before it.
+    for k in np.flatnonzero(bad)[:20]:
+        good = np.flatnonzero(~bad[:k])
+        if good.size:
+            assert res.y[k] == res.y[good[-1]]
+
+
+def test_fault_stream_is_separate_from_the_noise_and_ga_streams():
+    """Turning fault injection on changes nothing but the faults: the noise realization is the same."""
+    a = run_online(_scenario(noise_std=0.001).loop, 5)
+    b = run_online(_scenario(noise_std=0.001, faults={"dropout_rate": 0.02}).loop, 5)
+    ok = b.sensor == 0
+    first_bad = np.flatnonzero(~ok)[0]
+    np.testing.assert_array_equal((a.y - a.theta)[:first_bad], (b.y - b.theta)[:first_bad])
+
+
+def test_a_dead_sensor_stops_the_run_cleanly():
+    sc = _scenario(faults={"dropout_rate": 1.0}, max_invalid_samples=30)
+    res = run_online(sc.loop, 0)
+    assert res.status == "sensor_fault" and res.status_sample == 30  # the 31st invalid one in a row
+    assert "invalid measurements" in res.reason and res.n == 30

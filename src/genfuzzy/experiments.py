@@ -139,6 +139,9 @@ def summarize_run(scenario: Scenario, result: RunResult) -> dict:
             "max_abs_voltage": volt["max_abs_voltage"],
             "saturated_samples": volt["saturated_samples"],
             "unfired_samples": int(np.count_nonzero(result.unfired)),
+            "dropped_samples": int(np.count_nonzero(result.sensor == 1)),
+            "rejected_samples": int(np.count_nonzero(result.sensor == 2)),
+            "stuck_samples": int(np.count_nonzero(result.sensor == 3)),
             "ms_per_sample": result.ms_per_sample,
             "real_time_ratio": (loop.dt * 1e3) / result.ms_per_sample if result.ms_per_sample > 0 else None,
             "samples": result.n,
@@ -173,6 +176,7 @@ def write_timeseries(path, result: RunResult) -> None:
                 "best_cost",
                 "unfired",
                 "mass",
+                "sensor",
             ]
         )
         for row in zip(
@@ -186,6 +190,7 @@ def write_timeseries(path, result: RunResult) -> None:
             result.best_cost,
             result.unfired.astype(int),
             result.mass,
+            result.sensor.astype(int),
             strict=True,
         ):
             w.writerow([f"{v:.10g}" if isinstance(v, float) else v for v in map(_py, row)])

@@ -39,6 +39,7 @@ from .reference import ReferenceConfig, reference_derivatives, reference_traject
 __all__ = [
     "Disturbance",
     "ExcitationConfig",
+    "FaultConfig",
     "LoopConfig",
     "RunResult",
     "excitation_voltage",
@@ -102,6 +103,32 @@ def excitation_data(params: ArmParams, dt: float, voltages: np.ndarray) -> np.nd
 
 
 @dataclass(frozen=True)
+class FaultConfig:
+    """Sensor faults injected into the measurement (for robustness studies; off by default).
+
+    Each sample the measurement is lost (NaN) with probability ``dropout_rate``, or gets a spike
+    of +-``spike_size`` rad with probability ``spike_rate``; from ``stuck_at`` s for ``stuck_for``
+    s the sensor repeats its last value. Drawn from a random stream of their own.
+    """
+
+    dropout_rate: float = 0.0
+    spike_rate: float = 0.0
+    spike_size: float = 0.5  # rad
+    stuck_at: float | None = None  # s
+    stuck_for: float = 0.0  # s
+
+    @property
+    def active(self) -> bool:
+        return (
+            self.dropout_rate > 0 or self.spike_rate > 0 or (self.stuck_at is not None and self.stuck_for > 0)
+        )
+
+
+#: Sensor flags per sample in :class:`RunResult` ``sensor``.
+SENSOR_OK, SENSOR_DROPPED, SENSOR_SPIKE, SENSOR_STUCK = 0, 1, 2, 3
+
+
+@dataclass(frozen=True)
 class LoopConfig:
     """Everything an online run needs besides the random seed.
 
@@ -159,6 +186,20 @@ class LoopConfig:
         voltage actually applied, so it still identifies the plant's inverse.
     angle_bound : float
         |theta| beyond which the plant is declared diverged (rad).
+    faults : FaultConfig
+        Injected sensor faults (off by default).
+    sensor_max_jump : float
+        rad; a measurement further than this from the last good one is a spike and rejected.
+    stuck_samples : int
+        This many exactly repeated measurements in a row mean a stuck sensor.
+    max_invalid_samples : int
+        After this many invalid measurements in a row (lost, rejected or stuck) the run stops
+        cleanly with status ``sensor_fault``.
+
+    The measurement guard: a lost (non-finite), rejected (spike) or stuck measurement is replaced
+    by the last good one for the record, its sample is flagged, and no regressor row that uses it
+    enters the identifier's window. The inverse controller is a feedforward of the reference, so
+    it goes on acting while the sensor is out; only learning pauses.
     """
 
     dt: float = 0.05
@@ -182,6 +223,10 @@ class LoopConfig:
     pid_gains: tuple = (5.0, 20.0, 5.0)
     feedback_gains: tuple = (0.0, 0.0)
     angle_bound: float = 1e4
+    faults: FaultConfig = field(default_factory=FaultConfig)
+    sensor_max_jump: float = 1.0
+    stuck_samples: int = 20
+    max_invalid_samples: int = 100
 
     @property
     def n_samples(self) -> int:
@@ -209,6 +254,7 @@ class RunResult:
     best_cost: np.ndarray
     unfired: np.ndarray
     mass: np.ndarray
+    sensor: np.ndarray
     status: str
     status_sample: int | None
     reason: str
@@ -323,7 +369,8 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None) -> RunResul
         (used for SIGINT / SIGTERM). Everything produced so far is returned.
     """
     rng = np.random.default_rng(rng)
-    warm_rng, ga_rng, noise_rng = rng.spawn(3)
+    warm_rng, ga_rng, noise_rng, fault_rng = rng.spawn(4)
+    faults = config.faults
     started = time.perf_counter()
     dt = config.dt
     n = config.n_samples
@@ -380,6 +427,14 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None) -> RunResul
     out_cost = np.full(n, np.nan)
     out_unfired = np.zeros(n, dtype=bool)
     out_mass = np.empty(n)
+    out_sensor = np.zeros(n, dtype=np.int8)
+    valid_h = np.ones(pad + n + 1, dtype=bool)
+    last_good = 0.0
+    invalid_run = 0
+    repeat_run = 0
+    stuck_start = faults.stuck_at if faults.stuck_at is not None else math.inf
+    stuck_end = stuck_start + faults.stuck_for
+    raw_prev = math.nan
     status, status_sample, reason = "complete", None, ""
     integ = 0.0
     prev_err = 0.0
@@ -392,14 +447,43 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None) -> RunResul
             next_dist += 1
         theta = arm.state[0]
         y = theta + (noise_rng.normal(0.0, config.noise_std) if config.noise_std > 0 else 0.0)
+        if faults.active:
+            draw = fault_rng.random(2)
+            if stuck_start <= tk < stuck_end and math.isfinite(raw_prev):
+                y = raw_prev
+            elif draw[0] < faults.dropout_rate:
+                y = math.nan
+            elif draw[1] < faults.spike_rate:
+                y += faults.spike_size if fault_rng.random() < 0.5 else -faults.spike_size
+        raw_prev = y
         i = pad + k
-        y_h[i] = y
+        # The measurement guard (see LoopConfig): flag, substitute the last good value, go on.
+        flag = SENSOR_OK
         if not math.isfinite(y):
-            status, status_sample, reason = "diverged", k, f"non-finite measurement at sample {k}"
-            break
+            flag = SENSOR_DROPPED
+        elif k > 0 and abs(y - last_good) > config.sensor_max_jump and invalid_run < 5:
+            flag = SENSOR_SPIKE  # accepted again after 5 in a row: the arm really moved
+        else:
+            repeat_run = repeat_run + 1 if (k > 0 and y == y_h[i - 1]) else 0
+            if repeat_run >= config.stuck_samples:
+                flag = SENSOR_STUCK
+        if flag != SENSOR_OK:
+            out_sensor[k] = flag
+            valid_h[i] = False
+            invalid_run += 1
+            y = last_good
+            if invalid_run > config.max_invalid_samples:
+                status, status_sample = "sensor_fault", k
+                reason = f"{invalid_run} invalid measurements in a row up to sample {k}"
+                break
+        else:
+            invalid_run = 0
+            last_good = y
+        y_h[i] = y
 
         if fuzzy_ctrl:
-            if config.generations_per_sample > 0 and k >= spec.max_lag + 1:
+            lags_valid = all(valid_h[i - j] for j in spec.y_lags)
+            if config.generations_per_sample > 0 and k >= spec.max_lag + 1 and lags_valid:
                 row = regressor_rows(y_h, u_h, i, spec, dt)
                 window.push(ident.scaling.apply(row), u_h[i - 1])
                 Xw, tw = window.view()
@@ -481,6 +565,7 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None) -> RunResul
         best_cost=out_cost[sl].copy(),
         unfired=out_unfired[sl].copy(),
         mass=out_mass[sl].copy(),
+        sensor=out_sensor[sl].copy(),
         status=status,
         status_sample=status_sample,
         reason=reason,

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from .genetic import GAConfig
 from .identification import DEFAULT_REGRESSOR, PAPER_REGRESSOR, IdentifierConfig, RegressorSpec
-from .loop import Disturbance, ExcitationConfig, LoopConfig
+from .loop import Disturbance, ExcitationConfig, FaultConfig, LoopConfig
 from .plant import ArmParams
 from .reference import ReferenceConfig
 
@@ -38,8 +38,12 @@ TOP_LEVEL_KEYS = {
     "controller": "fuzzy",
     "angle_bound": 1e4,
     "name": None,
+    "sensor_max_jump": 1.0,
+    "stuck_samples": 20,
+    "max_invalid_samples": 100,
 }
-TABLES = ("plant", "reference", "disturbance", "identifier", "ga", "excitation", "pid", "feedback")
+TABLES = ("plant", "reference", "disturbance", "identifier", "ga", "excitation", "pid", "feedback", "faults")
+FAULT_KEYS = {"dropout_rate": 0.0, "spike_rate": 0.0, "spike_size": 0.5, "stuck_at": None, "stuck_for": 0.0}
 IDENTIFIER_KEYS = {
     "preset": "default",
     "rules": 10,
@@ -327,6 +331,20 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
     for key, value in pid.items():
         _number(f"pid.{key}", value, low=0, high=1e6)
 
+    fault_data = data.get("faults", {})
+    _check_keys("faults", fault_data, FAULT_KEYS)
+    for key in ("dropout_rate", "spike_rate"):
+        if key in fault_data:
+            _number(f"faults.{key}", fault_data[key], low=0, high=1)
+    for key in ("spike_size", "stuck_for"):
+        if key in fault_data:
+            _number(f"faults.{key}", fault_data[key], low=0, high=1e6)
+    if "stuck_at" in fault_data:
+        _number("faults.stuck_at", fault_data["stuck_at"], low=0, high=duration)
+    sensor_max_jump = _number("sensor_max_jump", top["sensor_max_jump"], low=0, low_open=True, high=1e6)
+    stuck_samples = _number("stuck_samples", top["stuck_samples"], low=2, high=10**7, integer=True)
+    max_invalid = _number("max_invalid_samples", top["max_invalid_samples"], low=1, high=10**8, integer=True)
+
     fb_data = data.get("feedback", {})
     _check_keys("feedback", fb_data, FEEDBACK_KEYS)
     fb = {**FEEDBACK_KEYS, **fb_data}
@@ -401,6 +419,12 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
         controller=controller,
         pid_gains=(float(pid["kp"]), float(pid["ki"]), float(pid["kd"])),
         feedback_gains=(float(fb["kp"]), float(fb["kd"])),
+        faults=FaultConfig(
+            **{k: (None if v is None else float(v)) for k, v in {**FAULT_KEYS, **fault_data}.items()}
+        ),
+        sensor_max_jump=float(sensor_max_jump),
+        stuck_samples=int(stuck_samples),
+        max_invalid_samples=int(max_invalid),
         angle_bound=float(angle_bound),
     )
     return Scenario(name=name, seed=int(seed), loop=loop, source=data)
