@@ -14,8 +14,6 @@ the fallback without numba.
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 
 __all__ = [
@@ -27,14 +25,10 @@ __all__ = [
     "HAVE_NUMBA",
 ]
 
-try:  # pragma: no cover - exercised by the import itself
-    if os.environ.get("GENFUZZY_DISABLE_JIT") == "1":
-        raise ImportError
-    import numba
+from ._kernels import HAVE_NUMBA  # one switch for every compiled path (GENFUZZY_DISABLE_JIT)
 
-    HAVE_NUMBA = True
-except ImportError:  # pragma: no cover
-    HAVE_NUMBA = False
+if HAVE_NUMBA:
+    import numba
 
 
 def normalized_firing(centers: np.ndarray, widths: np.ndarray, X: np.ndarray) -> np.ndarray:

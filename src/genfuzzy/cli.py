@@ -77,17 +77,12 @@ def _progress(total: int, desc: str):
 
 
 def _parse_seeds(text: str) -> list[int]:
+    from .sweep import parse_seeds
+
     try:
-        if ":" in text:
-            a, b = text.split(":", 1)
-            seeds = list(range(int(a), int(b)))
-        else:
-            seeds = [int(s) for s in text.split(",")]
-    except ValueError:
-        raise UsageError(f"--seeds must be START:STOP or a comma list of integers, got {text!r}") from None
-    if not seeds or any(s < 0 for s in seeds):
-        raise UsageError(f"--seeds must name at least one seed >= 0, got {text!r}")
-    return seeds
+        return parse_seeds(text)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
 
 
 # ---------------------------------------------------------------------------------------- plant
