@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import os
 import signal
 import sys
@@ -87,9 +88,7 @@ def _parse_seeds(text: str) -> list[int]:
 
 # ---------------------------------------------------------------------------------------- plant
 def _cmd_plant(args) -> int:
-    from dataclasses import replace
-
-    from .plant import ArmParams, SingleLinkArm
+    from .plant import PlantDivergenceError, SingleLinkArm
     from .scenarios import apply_overrides
 
     try:
@@ -99,10 +98,12 @@ def _cmd_plant(args) -> int:
     unknown = set(data) - {"plant"}
     if unknown:
         raise UsageError(f"plant: only plant.<field> settings are allowed, got {sorted(unknown)}")
+    from .scenarios import _plant
+
     try:
-        params = ArmParams.from_mapping(data.get("plant", {}))
-    except (ValueError, TypeError) as exc:
-        raise UsageError(str(exc).replace("ArmParams.", "plant.")) from None
+        params = _plant(data.get("plant", {}), "plant")
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
     if not (args.dt > 0 and np.isfinite(args.dt)):
         raise UsageError(f"--dt must be a finite number > 0, got {args.dt}")
     if args.duration is not None and not (np.isfinite(args.duration) and 0 < args.duration <= 1e7):
@@ -132,8 +133,6 @@ def _cmd_plant(args) -> int:
     arm = SingleLinkArm(params, args.dt, voltage_limit=args.voltage_limit)
     out_rows = []
     status = "complete"
-    from .plant import PlantDivergenceError
-
     for k in range(n + 1):
         s = arm.state
         out_rows.append((t[k], volts[k], *s))
@@ -153,7 +152,6 @@ def _cmd_plant(args) -> int:
                 w.writerow([f"{v:.12g}" for v in row])
     except OSError as exc:
         raise UsageError(f"--output: cannot write {str(out)!r}: {exc.strerror or exc}") from None
-    _ = replace
     print(f"wrote {len(out_rows)} samples to {out}" + ("" if status == "complete" else f" ({status})"))
     if arm.saturated_samples:
         print(f"voltage limit hit on {arm.saturated_samples} samples")
@@ -331,9 +329,7 @@ def _cmd_paper(args) -> int:
         for name, sc in scenarios.items():
             key = name if len(seeds) == 1 else f"{name}@seed{seed}"
             sc = sc.with_seed(seed)
-            from dataclasses import replace
-
-            tasks.append((key, replace(sc, name=key)))
+            tasks.append((key, dataclasses.replace(sc, name=key)))
     print(f"{len(tasks)} control runs on {args.workers} worker(s) ...", flush=True)
     if not stop():
         if args.workers == 1:

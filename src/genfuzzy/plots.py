@@ -14,7 +14,6 @@ __all__ = [
     "plot_identification_snapshot",
     "plot_cost_history",
     "plot_tracking",
-    "plot_tracking_window",
     "plot_overlay",
 ]
 
@@ -96,10 +95,6 @@ def plot_tracking(result, path, *, title: str, disturbances=(), t0=None, t1=None
     ax.legend(loc="upper right", fontsize=8)
     axu.legend(loc="upper right", fontsize=8)
     return _save(fig, path)
-
-
-def plot_tracking_window(result, path, *, title: str, t0: float, t1: float, disturbances=()) -> Path:
-    return plot_tracking(result, path, title=title, t0=t0, t1=t1, disturbances=disturbances)
 
 
 def plot_overlay(results: dict, path, *, title: str, disturbances=(), t0=None, t1=None) -> Path:

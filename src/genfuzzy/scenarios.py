@@ -14,7 +14,7 @@ from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
 from .genetic import GAConfig
-from .identification import DEFAULT_REGRESSOR, PAPER_REGRESSOR, IdentifierConfig, RegressorSpec
+from .identification import IdentifierConfig, RegressorSpec
 from .loop import Disturbance, ExcitationConfig, FaultConfig, LoopConfig
 from .plant import ArmParams
 from .reference import ReferenceConfig
@@ -551,7 +551,3 @@ def compare_scenarios(quick: bool = False, base: dict | None = None, masses=(3.0
             name = f"mass-{mass:g}kg-{variant}"
             out[(mass, variant)] = scenario_from_mapping(data, name)
     return out
-
-
-# Keep the presets importable from here for the CLI's --preset.
-PRESET_REGRESSORS = {"default": DEFAULT_REGRESSOR, "paper": PAPER_REGRESSOR}
