@@ -177,3 +177,38 @@ def test_cli_bad_setting_is_one_line_exit_2(tmp_path):
     assert p.returncode == 2
     assert "plant.mas" in p.stderr and len(p.stderr.strip().splitlines()) == 1
     assert not Path(tmp_path / "never").exists()
+
+
+def test_suite_verdicts_have_reasons():
+    from genfuzzy.scenarios import suite_scenarios, suite_verdict
+
+    sc = suite_scenarios(quick=True, cases=["noise-0.005"])["noise-0.005"]
+    ok = {"status": "complete", "rmse_final": 0.04, "recovery_time_s": 5.0}
+    assert suite_verdict("noise-0.005", ok, sc) == (True, "ok")  # 0.05 rad allowed with noise
+    bad = {"status": "complete", "rmse_final": 0.2, "recovery_time_s": None}
+    passed, why = suite_verdict("noise-0.005", bad, sc)
+    assert not passed and "never recovered" in why and "0.2" in why
+    diverged = {"status": "diverged", "reason": "plant diverged at sample 9", "rmse_final": None}
+    assert suite_verdict("noise-0.005", diverged, sc) == (False, "run diverged: plant diverged at sample 9")
+
+
+@pytest.mark.slow
+def test_suite_end_to_end(tmp_path):
+    out = tmp_path / "suite"
+    p = _cli(
+        "suite",
+        "--quick",
+        "--seeds",
+        "0:1",
+        "--cases",
+        "mass-5kg,noise-0.005",
+        "--workers",
+        "1",
+        "--out",
+        str(out),
+    )
+    assert p.returncode == 0, p.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["cases"]) == {"mass-5kg", "noise-0.005"} and summary["complete"] is True
+    report = (out / "report.md").read_text()
+    assert "| mass-5kg |" in report and "| noise-0.005 |" in report

@@ -449,6 +449,97 @@ def _cmd_animate(args) -> int:
     return 0
 
 
+def _cmd_suite(args) -> int:
+    from .experiments import write_json
+    from .report import metrics_table, seed_statistics
+    from .scenarios import SUITE_CASES, apply_overrides, suite_scenarios, suite_verdict
+
+    seeds = _parse_seeds(args.seeds)
+    cases = None if not args.cases else args.cases.split(",")
+    if cases is not None and not set(cases) <= set(SUITE_CASES):
+        raise UsageError(f"--cases must name cases from {', '.join(SUITE_CASES)}, got {args.cases!r}")
+    try:
+        scenarios = suite_scenarios(quick=args.quick, base=apply_overrides({}, args.set), cases=cases)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    if args.workers < 1 or args.workers > 64:
+        raise UsageError(f"--workers must be in [1, 64], got {args.workers}")
+    out = _prepare_out(args.out)
+    stop = _Stop().install()
+    started = time.perf_counter()
+    tasks = [
+        (f"{name}@seed{seed}", dataclasses.replace(sc, name=f"{name}@seed{seed}", seed=seed))
+        for name, sc in scenarios.items()
+        for seed in seeds
+    ]
+    data = {"complete": False, "seeds": seeds, "scenarios": {}, "cases": {}}
+    print(f"{len(tasks)} runs on {args.workers} worker(s) ...", flush=True)
+    with ProcessPoolExecutor(max_workers=args.workers) as pool:
+        futures = [pool.submit(_run_one, (sc, out)) for _, sc in tasks]
+        stopped = False
+        for fut in futures:
+            if stop() and not stopped:
+                stopped = True
+                _stop_pool(pool, futures)
+            if fut.cancelled():
+                continue
+            try:
+                key, summary = fut.result()
+            except Exception:
+                if stop():
+                    continue
+                raise
+            data["scenarios"][key] = summary
+            write_json(out / "summary.json", data)
+            print(f"  {key}: rmse_final {summary['rmse_final']}", flush=True)
+    lines = [
+        "# genfuzzy suite: how far the controller generalizes",
+        "",
+        f"Seeds {seeds}. Target: recovery within 3 reference periods to a final RMSE of at most "
+        "0.05 rad with noise, 0.03 rad without. Every case is listed, passing or not.",
+        "",
+        "| case | RMSE final median / worst | recovery (s) median / worst | seeds passing | why not |",
+        "|---|---|---|---|---|",
+    ]
+    final = seed_statistics(data["scenarios"], "rmse_final")
+    rec = seed_statistics(data["scenarios"], "recovery_time_s")
+    for name, sc in scenarios.items():
+        verdicts = [
+            suite_verdict(name, data["scenarios"][f"{name}@seed{s}"], sc)
+            for s in seeds
+            if f"{name}@seed{s}" in data["scenarios"]
+        ]
+        passing = sum(v[0] for v in verdicts)
+        why = "; ".join(sorted({v[1] for v in verdicts if not v[0]}))
+        data["cases"][name] = {
+            "passing": passing,
+            "runs": len(verdicts),
+            "reasons": why,
+            "rmse_final": final.get(name),
+            "recovery_time_s": rec.get(name),
+        }
+        f, r = final.get(name, {}), rec.get(name, {})
+
+        def fmt(v):
+            return "never" if v is None else f"{v:.3g}"
+
+        lines.append(
+            f"| {name} | {fmt(f.get('median'))} / {fmt(f.get('worst'))} | {fmt(r.get('median'))} / "
+            f"{fmt(r.get('worst'))} | {passing} of {len(verdicts)} | {why or '-'} |"
+        )
+    lines += ["", "## Every run", "", metrics_table(data["scenarios"]), ""]
+    for key, _ in tasks:
+        if (out / f"{key}.png").exists():
+            lines.append(f"![{key}]({key}.png)")
+    data["seconds"] = time.perf_counter() - started
+    data["complete"] = len(data["scenarios"]) == len(tasks) and not stop()
+    write_json(out / "summary.json", data)
+    (out / "report.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines[6 : 6 + len(scenarios)]))
+    print(f"total {data['seconds']:.1f} s; wrote {out}/report.md")
+    return 0 if data["complete"] else (stop.exit_code if stop() else 1)
+
+
 def _run_one_result(scenario):
     from .experiments import run_scenario
 
@@ -502,6 +593,15 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
     sp.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     sp.set_defaults(func=_cmd_compare)
+
+    sp = sub.add_parser("suite", help="generalization suite: masses, friction, noise, references, dt")
+    sp.add_argument("--out", required=True)
+    sp.add_argument("--quick", action="store_true")
+    sp.add_argument("--seeds", default="0:3")
+    sp.add_argument("--cases", default=None, help="comma list of case names (default: all)")
+    sp.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
+    sp.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    sp.set_defaults(func=_cmd_suite)
 
     sp = sub.add_parser("animate", help="animate a run's time series (GIF or MP4)")
     sp.add_argument("timeseries", help="a run's <name>.csv")

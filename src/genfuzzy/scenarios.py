@@ -551,3 +551,81 @@ def compare_scenarios(quick: bool = False, base: dict | None = None, masses=(3.0
             name = f"mass-{mass:g}kg-{variant}"
             out[(mass, variant)] = scenario_from_mapping(data, name)
     return out
+
+
+#: The generalization suite: name -> (scenario overrides, noise-free?). Masses 0.5-5 kg up and
+#: down (several changes in one run), friction halved and doubled, measurement noise, other
+#: reference shapes, another sample time.
+SUITE_CASES = {
+    "mass-0.5kg": {"disturbance": [{"time": 60.0, "mass": 0.5}]},
+    "mass-5kg": {"disturbance": [{"time": 60.0, "mass": 5.0}]},
+    "mass-up-down": {
+        "duration": 300.0,
+        "disturbance": [
+            {"time": 60.0, "mass": 4.0},
+            {"time": 160.0, "mass": 1.5},
+            {"time": 220.0, "mass": 3.0},
+        ],
+    },
+    "friction-half": {"disturbance": [{"time": 60.0, "friction": 0.25}]},
+    "friction-double": {"disturbance": [{"time": 60.0, "friction": 1.0}]},
+    "noise-0.001": {"noise_std": 0.001, "disturbance": [{"time": 60.0, "mass": 3.0}]},
+    "noise-0.005": {"noise_std": 0.005, "disturbance": [{"time": 60.0, "mass": 3.0}]},
+    "sine": {"reference": {"shape": "sine"}, "disturbance": [{"time": 60.0, "mass": 3.0}]},
+    "random-steps": {
+        "reference": {"shape": "steps", "amplitude": 1.2, "step_time": 5.0},
+        "disturbance": [{"time": 60.0, "mass": 3.0}],
+    },
+    "dt-0.02": {"dt": 0.02, "disturbance": [{"time": 60.0, "mass": 3.0}]},
+}
+
+
+def suite_scenarios(quick: bool = False, base: dict | None = None, cases=None) -> dict:
+    """The generalization suite's scenarios (name -> Scenario); ``quick`` shortens them for tests."""
+    out = {}
+    for name, extra in SUITE_CASES.items():
+        if cases is not None and name not in cases:
+            continue
+        data = copy.deepcopy(base or {})
+        for key, value in copy.deepcopy(extra).items():
+            if isinstance(value, dict):
+                data.setdefault(key, {}).update(value)
+            else:
+                data[key] = value
+        if quick:
+            scale = 1.0 / 6.0
+            data["duration"] = float(data.get("duration", 200.0)) * scale
+            data.setdefault("reference", {})["period"] = 20.0 * scale
+            if "step_time" in data["reference"]:
+                data["reference"]["step_time"] *= scale
+            data.setdefault("identifier", {}).setdefault("warm_generations", 10)
+            data["identifier"].setdefault("window", 120)
+            for d in data.get("disturbance", []):
+                d["time"] *= scale
+        out[name] = scenario_from_mapping(data, name)
+    return out
+
+
+def suite_verdict(name: str, summary: dict, scenario: Scenario, periods: int = 3) -> tuple[bool, str]:
+    """Pass/fail against the suite's targets, with the measured reason.
+
+    Target: the loop recovers (recovery time not null and at most ``periods`` reference periods)
+    to a final RMSE of at most 0.05 rad with noise, 0.03 rad without.
+    """
+    limit = 0.05 if scenario.loop.noise_std > 0 else 0.03
+    period = scenario.loop.reference.period
+    final = summary.get("rmse_final")
+    rec = summary.get("recovery_time_s")
+    if summary.get("status") != "complete":
+        return False, f"run {summary.get('status')}: {summary.get('reason')}"
+    if final is None:
+        return False, "no full period to measure"
+    reasons = []
+    if scenario.loop.disturbances:
+        if rec is None:
+            reasons.append("never recovered to 2 x rmse_nominal")
+        elif rec > periods * period + 1e-9:
+            reasons.append(f"recovery {rec:g} s > {periods} periods ({periods * period:g} s)")
+    if final > limit:
+        reasons.append(f"final RMSE {final:.3g} rad > {limit} rad")
+    return (not reasons), "; ".join(reasons) or "ok"
