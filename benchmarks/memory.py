@@ -19,8 +19,8 @@ CHILD = r"""
 import json, resource, sys, time
 from genfuzzy.loop import run_online
 from genfuzzy.scenarios import scenario_from_mapping
-hours, preset = float(sys.argv[1]), sys.argv[2]
-sc = scenario_from_mapping({"duration": hours * 3600.0, "identifier": {"preset": preset}}, "long")
+hours, preset, gps = float(sys.argv[1]), sys.argv[2], int(sys.argv[3])
+sc = scenario_from_mapping({"duration": hours * 3600.0, "identifier": {"preset": preset, "generations_per_sample": gps}}, "long")
 before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 t0 = time.perf_counter()
 res = run_online(sc.loop, 0)
@@ -35,6 +35,12 @@ def main(argv=None) -> int:
     ap.add_argument("--preset", default="paper", help="identifier preset (paper: 1.2 ms per sample)")
     ap.add_argument("--hours", type=float, nargs="+", default=[1.0, 4.0])
     ap.add_argument("--out", default=None)
+    ap.add_argument(
+        "--generations-per-sample",
+        type=int,
+        default=1,
+        help="0 freezes the identifier (its state is fixed-size either way: ring buffer, population)",
+    )
     args = ap.parse_args(argv)
     rows = []
     for hours in args.hours:
@@ -55,7 +61,11 @@ def main(argv=None) -> int:
         print(f"peak RSS {rows[-1]['hours']:g} h / {rows[0]['hours']:g} h = {ratio:.3f} (target < 1.10)")
     if args.out:
         with open(args.out, "w") as fh:
-            json.dump({"preset": args.preset, "runs": rows}, fh, indent=2)
+            json.dump(
+                {"preset": args.preset, "generations_per_sample": args.generations_per_sample, "runs": rows},
+                fh,
+                indent=2,
+            )
     return 0
 
 
