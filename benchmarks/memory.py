@@ -45,7 +45,9 @@ def main(argv=None) -> int:
     rows = []
     for hours in args.hours:
         p = subprocess.run(
-            [sys.executable, "-c", CHILD, str(hours), args.preset], capture_output=True, text=True
+            [sys.executable, "-c", CHILD, str(hours), args.preset, str(args.generations_per_sample)],
+            capture_output=True,
+            text=True,
         )
         if p.returncode != 0:
             print(p.stderr, file=sys.stderr)
