@@ -218,6 +218,42 @@ def _cmd_identify(args) -> int:
 
 
 # ----------------------------------------------------------------------------------- run, paper
+def _run_scenarios(scenarios, out, workers: int, stop, data: dict) -> None:
+    """Run scenarios (writing their files to ``out``) in order or on a process pool; record each
+    summary in ``data["scenarios"]`` and rewrite ``summary.json`` as each finishes. On a signal,
+    queued runs are cancelled and running ones interrupted (their partial results are kept)."""
+    from .experiments import run_scenario, write_json
+
+    def record(name, summary):
+        data["scenarios"][name] = summary
+        write_json(out / "summary.json", data)
+        print(f"  {name}: rmse_final {summary['rmse_final']}", flush=True)
+
+    if workers == 1:
+        for sc in scenarios:
+            _, summary = run_scenario(sc, out, stop=stop)
+            record(sc.name, summary)
+            if stop():
+                return
+        return
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        futures = [pool.submit(_run_one, (sc, out)) for sc in scenarios]
+        stopped = False
+        for fut in futures:
+            if stop() and not stopped:
+                stopped = True
+                _stop_pool(pool, futures)
+            if fut.cancelled():
+                continue
+            try:
+                name, summary = fut.result()
+            except Exception:  # a worker killed by the signal
+                if stop():
+                    continue
+                raise
+            record(name, summary)
+
+
 def _stop_pool(pool, futures) -> None:
     """On a signal: cancel the queued runs and interrupt the running ones (they return partial
     results, marked interrupted, which are kept)."""
@@ -290,7 +326,7 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_paper(args) -> int:
-    from .experiments import identification_experiment, run_scenario, write_identification, write_json
+    from .experiments import identification_experiment, write_identification, write_json
     from .identification import IdentifierConfig
     from .report import write_paper_report
     from .scenarios import apply_overrides, paper_scenarios
@@ -332,33 +368,7 @@ def _cmd_paper(args) -> int:
             tasks.append((key, dataclasses.replace(sc, name=key)))
     print(f"{len(tasks)} control runs on {args.workers} worker(s) ...", flush=True)
     if not stop():
-        if args.workers == 1:
-            for key, sc in tasks:
-                _, summary = run_scenario(sc, out, stop=stop)
-                data["scenarios"][key] = summary
-                write_json(out / "summary.json", data)
-                print(f"  {key}: rmse_final {summary['rmse_final']}", flush=True)
-                if stop():
-                    break
-        else:
-            with ProcessPoolExecutor(max_workers=args.workers) as pool:
-                futures = [pool.submit(_run_one, (sc, out)) for _, sc in tasks]
-                stopped = False
-                for fut in futures:
-                    if stop() and not stopped:
-                        stopped = True
-                        _stop_pool(pool, futures)
-                    if fut.cancelled():
-                        continue
-                    try:
-                        key, summary = fut.result()
-                    except Exception as exc:  # a worker killed by the signal
-                        if stop():
-                            continue
-                        raise exc
-                    data["scenarios"][key] = summary
-                    write_json(out / "summary.json", data)
-                    print(f"  {key}: rmse_final {summary['rmse_final']}", flush=True)
+        _run_scenarios([sc for _, sc in tasks], out, args.workers, stop, data)
     data["seconds"] = time.perf_counter() - started
     data["complete"] = (
         (not stop())
@@ -474,24 +484,7 @@ def _cmd_suite(args) -> int:
     ]
     data = {"complete": False, "seeds": seeds, "scenarios": {}, "cases": {}}
     print(f"{len(tasks)} runs on {args.workers} worker(s) ...", flush=True)
-    with ProcessPoolExecutor(max_workers=args.workers) as pool:
-        futures = [pool.submit(_run_one, (sc, out)) for _, sc in tasks]
-        stopped = False
-        for fut in futures:
-            if stop() and not stopped:
-                stopped = True
-                _stop_pool(pool, futures)
-            if fut.cancelled():
-                continue
-            try:
-                key, summary = fut.result()
-            except Exception:
-                if stop():
-                    continue
-                raise
-            data["scenarios"][key] = summary
-            write_json(out / "summary.json", data)
-            print(f"  {key}: rmse_final {summary['rmse_final']}", flush=True)
+    _run_scenarios([sc for _, sc in tasks], out, args.workers, stop, data)
     lines = [
         "# genfuzzy suite: how far the controller generalizes",
         "",
