@@ -194,6 +194,18 @@ def fit_scaling(X: np.ndarray, margin: float = 0.1) -> InputScaling:
     return InputScaling(offset=lo - margin * span, scale=span * (1.0 + 2.0 * margin))
 
 
+#: The identifier's real-valued settings (each a finite number in [0, 1e6]).
+NUMERIC_SETTINGS = (
+    "ridge",
+    "init_width",
+    "center_sigma",
+    "width_sigma",
+    "output_sigma",
+    "min_width",
+    "max_width",
+)
+
+
 @dataclass(frozen=True)
 class IdentifierConfig:
     """Settings of the genetic-fuzzy inverse identifier.
@@ -267,15 +279,7 @@ class IdentifierConfig:
             )
         if self.init not in ("diagonal", "data", "grid"):
             raise ValueError(f"identifier.init must be 'diagonal', 'data' or 'grid', got {self.init!r}")
-        for name in (
-            "ridge",
-            "init_width",
-            "center_sigma",
-            "width_sigma",
-            "output_sigma",
-            "min_width",
-            "max_width",
-        ):
+        for name in NUMERIC_SETTINGS:
             value = getattr(self, name)
             positive = name not in ("ridge", "center_sigma", "width_sigma", "output_sigma")
             bad = isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value)

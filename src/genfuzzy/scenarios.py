@@ -14,7 +14,7 @@ from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
 from .genetic import GAConfig
-from .identification import IdentifierConfig, RegressorSpec
+from .identification import NUMERIC_SETTINGS, IdentifierConfig, RegressorSpec
 from .loop import Disturbance, ExcitationConfig, FaultConfig, LoopConfig
 from .plant import ArmParams
 from .reference import ReferenceConfig
@@ -221,29 +221,10 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
         raise ValueError(f"identifier.wrap must be true or false, got {reg_kwargs['wrap']!r}")
     regressor = RegressorSpec(**{**reg.__dict__, **reg_kwargs}) if reg_kwargs else reg
     ident_kwargs = {}
-    for key in (
-        "mode",
-        "consequent",
-        "ridge",
-        "init",
-        "init_width",
-        "center_sigma",
-        "width_sigma",
-        "output_sigma",
-        "min_width",
-        "max_width",
-    ):
+    for key in ("mode", "consequent", "init", *NUMERIC_SETTINGS):
         if key in ident_data:
             ident_kwargs[key] = ident_data[key]
-    for key in (
-        "ridge",
-        "init_width",
-        "center_sigma",
-        "width_sigma",
-        "output_sigma",
-        "min_width",
-        "max_width",
-    ):
+    for key in NUMERIC_SETTINGS:
         if key in ident_data:
             _number(f"identifier.{key}", ident_data[key], low=0, high=1e6)
     if "rules" in ident_data:
