@@ -235,6 +235,14 @@ INCONSISTENT = [
         _tiny(identifier={"coordinates": "lags", "u_lags": [1]}),
         r"identifier\.u_lags",
     ),
+    _case("identifier.lead-zero", _tiny(identifier={"lead": 0}), r"identifier\.lead"),
+    _case("identifier.lead-float", _tiny(identifier={"lead": 1.5}), r"identifier\.lead"),
+    _case("identifier.lead-string", _tiny(identifier={"lead": "2"}), r"identifier\.lead"),
+    _case(
+        "u_lag-not-older-than-lead",
+        _tiny(identifier={"coordinates": "lags", "u_lags": [2], "lead": 2}),
+        r"identifier\.u_lags",
+    ),
     _case("too-many-samples", _tiny(dt=1e-4, duration=1e6), r"duration / dt"),
     _case(
         "dt-longer-than-duration",

@@ -39,6 +39,46 @@ def test_controller_and_identifier_share_time_indices():
     assert np.array_equal(row, [yr[k + 1], yr[k], yr[k - 1], yr[k - 2], u[k - 1], u[k - 2]])
 
 
+def test_lead_shifts_the_target_and_the_controller_query_together():
+    """With lead L a row with newest output y(k) has target u(k - L); the controller's row for
+    u(k) is the same function at k + L, so the voltage it computes is the row's target."""
+    rng = np.random.default_rng(3)
+    y = rng.normal(size=60)
+    u = rng.normal(size=60)
+    spec = RegressorSpec((0, 1, 2), (3, 4), "lags", lead=2)
+    k = valid_indices(60, spec)
+    assert k[0] == 4 and spec.first_row == 4
+    assert np.array_equal(regressor_targets(u, k, spec), u[k - 2])
+    X = regressor_rows(y, u, k, spec, 0.05)
+    assert np.array_equal(X[:, :3], np.stack([y[k], y[k - 1], y[k - 2]], axis=1))
+    assert np.array_equal(X[:, 3:], np.stack([u[k - 3], u[k - 4]], axis=1))
+    # The controller at sample m asks for u(m) with the row at m + 2: y(m+2), y(m+1), y(m), u(m-1), u(m-2).
+    m = 30
+    assert np.array_equal(
+        regressor_rows(y, u, m + 2, spec, 0.05), [y[m + 2], y[m + 1], y[m], u[m - 1], u[m - 2]]
+    )
+    assert DEFAULT_REGRESSOR.lead == 2 and PAPER_REGRESSOR.lead == 1
+
+
+@pytest.mark.parametrize("dt", [0.02, 0.05, 0.1])
+@pytest.mark.parametrize("mass", [1.0, 2.0, 4.0])
+def test_zoh_arm_answers_a_voltage_one_sample_late_on_average(dt, mass):
+    """Why the default lead is 2 (oracle: the exact ZOH discretization of the linearized arm).
+
+    y(k+1) = ... + b1 u(k) + b2 u(k-1) + b3 u(k-2): the weights b/sum(b) are about (1, 4, 1)/6,
+    so their centre of mass is u(k-1), one sample later than the paper's target u(k)."""
+    import scipy.signal
+
+    from genfuzzy.plant import discretize, linearize
+
+    ad, bd, cd = discretize(*linearize(ArmParams(mass=mass), 0.5), dt)
+    num, _ = scipy.signal.ss2tf(ad, bd, cd, np.zeros((1, 1)))
+    b = num[0][1:]  # the leading coefficient is zero: relative degree one in discrete time
+    w = b / b.sum()
+    np.testing.assert_allclose(w, [1 / 6, 4 / 6, 1 / 6], atol=0.02)
+    assert abs(np.dot(w, [0, 1, 2]) - 1.0) < 0.02
+
+
 def test_difference_coordinates_match_numpy_diff():
     rng = np.random.default_rng(1)
     y = np.cumsum(rng.normal(size=60)) * 0.01
@@ -71,6 +111,11 @@ def test_wrap_keeps_differences_across_a_full_turn():
         ({"y_lags": (0, 2), "coordinates": "differences"}, "y_lags"),
         ({"coordinates": "polar"}, "coordinates"),
         ({"y_lags": (0, 0)}, "repeat"),
+        ({"lead": 0}, "identifier.lead"),
+        ({"lead": 11}, "identifier.lead"),
+        ({"lead": True}, "identifier.lead"),
+        ({"lead": 2.0}, "identifier.lead"),
+        ({"lead": 2, "u_lags": (2, 3)}, "older than the target"),
     ],
 )
 def test_regressor_validation(kwargs, match):

@@ -284,7 +284,7 @@ def identification_experiment(
         u = excitation_voltage(excitation, dt, r)
         y = excitation_data(plant, dt, u)
         k = valid_indices(y.size, spec)
-        return regressor_rows(y, u, k, spec, dt), regressor_targets(u, k), k * dt
+        return regressor_rows(y, u, k, spec, dt), regressor_targets(u, k, spec), k * dt
 
     X, t, time_train = data(train_rng)
     Xv, tv, time_val = data(val_rng)

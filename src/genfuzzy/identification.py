@@ -66,24 +66,45 @@ class RegressorSpec:
     y_lags : tuple of int
         Output lags j >= 0 (y(k - j)). For ``coordinates = "differences"`` they must be 0..m.
     u_lags : tuple of int
-        Input lags j >= 2 (u(k - j)); j = 1 would be the target itself. Empty: outputs only.
+        Input lags j > ``lead`` (u(k - j)); j = ``lead`` would be the target itself. Empty:
+        outputs only.
     coordinates : {"lags", "differences"}
     wrap : bool
         Wrap the angle input into [-pi, pi) (differences are taken on the unwrapped angle), so
         that a full turn of the arm does not move the model's inputs out of range.
+    lead : int
+        How many samples the newest output leads the target voltage: a row with newest output
+        y(k) has the target u(k - lead), and the controller computes u(k) from the reference
+        at k + lead, k + lead - 1, .... The paper's equation (10) has lead 1. Without past
+        voltages in the regressor, lead 2 centres the relation: under zero-order hold the arm
+        answers a voltage with the weights of its sampling zeros, about (1, 4, 1)/6 on
+        u(k), u(k-1), u(k-2) for fast sampling (zeros near -3.73 and -0.27), so y(k+1) is
+        governed by u(k-1) on average, and a lead-1 outputs-only inverse makes the arm lag the
+        reference by one sample (measured: see README).
     """
 
     y_lags: tuple = (0, 1, 2, 3)
     u_lags: tuple = (2, 3)
     coordinates: str = "lags"
     wrap: bool = False
+    lead: int = 1
 
     def __post_init__(self):
         object.__setattr__(self, "y_lags", tuple(self.y_lags))
         object.__setattr__(self, "u_lags", tuple(self.u_lags))
-        for name, lags, low in (("y_lags", self.y_lags, 0), ("u_lags", self.u_lags, 2)):
+        lead = self.lead
+        if isinstance(lead, bool) or not isinstance(lead, int) or not 1 <= lead <= 10:
+            raise ValueError(f"identifier.lead must be an integer in [1, 10], got {lead!r}")
+        for name, lags, low in (("y_lags", self.y_lags, 0), ("u_lags", self.u_lags, lead + 1)):
             if any(isinstance(j, bool) or not isinstance(j, int) or j < low or j > 50 for j in lags):
-                raise ValueError(f"identifier.{name} must be integers in [{low}, 50], got {list(lags)!r}")
+                more = (
+                    " (past voltages must be older than the target u(k - identifier.lead))"
+                    if name == "u_lags"
+                    else ""
+                )
+                raise ValueError(
+                    f"identifier.{name} must be integers in [{low}, 50]{more}, got {list(lags)!r}"
+                )
             if len(set(lags)) != len(lags):
                 raise ValueError(f"identifier.{name} must not repeat a lag, got {list(lags)!r}")
         if not self.y_lags:
@@ -106,6 +127,11 @@ class RegressorSpec:
     def max_lag(self) -> int:
         return max(self.y_lags + self.u_lags)
 
+    @property
+    def first_row(self) -> int:
+        """The smallest measurement index with a full row and a target."""
+        return max(self.max_lag, self.lead)
+
     def input_names(self) -> tuple:
         if self.coordinates == "lags":
             ys = tuple("y(k)" if j == 0 else f"y(k-{j})" for j in self.y_lags)
@@ -117,13 +143,14 @@ class RegressorSpec:
 
 #: The paper's equation (10): y(k..k-3), u(k-2), u(k-3) -> u(k-1), in raw lags.
 PAPER_REGRESSOR = RegressorSpec((0, 1, 2, 3), (2, 3), "lags", wrap=False)
-#: Outputs only (READING-NOTES section 5), in difference coordinates, angle wrapped.
-DEFAULT_REGRESSOR = RegressorSpec((0, 1, 2, 3), (), "differences", wrap=True)
+#: Outputs only (READING-NOTES section 5), in difference coordinates, angle wrapped, lead 2
+#: (y(k..k-3) -> u(k-2): see ``RegressorSpec.lead``).
+DEFAULT_REGRESSOR = RegressorSpec((0, 1, 2, 3), (), "differences", wrap=True, lead=2)
 
 
 def valid_indices(n_samples: int, spec: RegressorSpec) -> np.ndarray:
     """Measurement indices k for which a full row exists in sequences of length ``n_samples``."""
-    return np.arange(max(spec.max_lag, 1), n_samples)
+    return np.arange(spec.first_row, n_samples)
 
 
 def regressor_rows(y: np.ndarray, u: np.ndarray, k, spec: RegressorSpec, dt: float) -> np.ndarray:
@@ -134,7 +161,7 @@ def regressor_rows(y: np.ndarray, u: np.ndarray, k, spec: RegressorSpec, dt: flo
     y : (T,) ndarray
         Output sequence (rad), ``y[i]`` = y(i). The controller passes the reference-model output.
     u : (T,) ndarray
-        Input sequence (V), ``u[i]`` = u(i); only ``u[k - j]`` for j in ``u_lags`` (>= 2) is read.
+        Input sequence (V), ``u[i]`` = u(i); only ``u[k - j]`` for j in ``u_lags`` (> lead) is read.
     k : int or (M,) int ndarray
         Measurement indices; every ``k - max_lag >= 0``.
     dt : float
@@ -170,9 +197,10 @@ def regressor_rows(y: np.ndarray, u: np.ndarray, k, spec: RegressorSpec, dt: flo
     return rows[0] if scalar else rows
 
 
-def regressor_targets(u: np.ndarray, k) -> np.ndarray:
-    """The identifier's target u(k - 1) for measurement indices ``k``."""
-    return np.asarray(u, dtype=float)[np.asarray(k) - 1]
+def regressor_targets(u: np.ndarray, k, spec: RegressorSpec | None = None) -> np.ndarray:
+    """The identifier's target u(k - lead) for measurement indices ``k`` (lead 1 without ``spec``)."""
+    lead = 1 if spec is None else spec.lead
+    return np.asarray(u, dtype=float)[np.asarray(k) - lead]
 
 
 @dataclass(frozen=True)
@@ -523,7 +551,9 @@ class Identifier:
         return 0
 
     def best_system(self) -> fuzzy.FuzzySystem:
-        return self.config.system(self.state.best_genes, self.scaling, output_name="u(k-1)")
+        return self.config.system(
+            self.state.best_genes, self.scaling, output_name=f"u(k-{self.config.regressor.lead})"
+        )
 
 
 def identify(

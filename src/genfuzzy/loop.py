@@ -286,7 +286,7 @@ def warm_start(
     y = excitation_data(config.plant, config.dt, u)
     k = valid_indices(y.size, spec)
     X = regressor_rows(y, u, k, spec, config.dt)
-    t = regressor_targets(u, k)
+    t = regressor_targets(u, k, spec)
     rows = X if scaling_rows is None else np.concatenate([X, scaling_rows])
     scaling = fit_scaling(rows)
     if config.warm_generations > 0:
@@ -376,7 +376,9 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None) -> RunResul
     n = config.n_samples
     spec = config.identifier.regressor
     pad = spec.max_lag + 2
-    r, yr = reference_trajectory(config.reference, dt, n)
+    lead = spec.lead
+    # The controller reads the reference-model output ``lead`` samples ahead (it is known ahead).
+    r, yr = reference_trajectory(config.reference, dt, n + lead - 1)
     # Padded histories: index pad + k holds sample k; the arm rests at 0 V and 0 rad before t = 0.
     yr_h = np.concatenate([np.zeros(pad), yr])
     y_h = np.zeros(pad + n + 1)
@@ -388,7 +390,7 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None) -> RunResul
     if fuzzy_ctrl:
         # The controller's queries are known ahead (the reference), so the input scaling covers
         # them as well as the excitation data.
-        kq = np.arange(pad, pad + n) + 1
+        kq = np.arange(pad, pad + n) + lead
         ref_rows = regressor_rows(yr_h, u_h, kq, spec, dt)
         if spec.u_lags:  # the u columns of these rows are not known ahead: scale them from data
             ref_rows = None
@@ -483,9 +485,9 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None) -> RunResul
 
         if fuzzy_ctrl:
             lags_valid = all(valid_h[i - j] for j in spec.y_lags)
-            if config.generations_per_sample > 0 and k >= spec.max_lag + 1 and lags_valid:
+            if config.generations_per_sample > 0 and k >= spec.first_row + 1 and lags_valid:
                 row = regressor_rows(y_h, u_h, i, spec, dt)
-                window.push(ident.scaling.apply(row), u_h[i - 1])
+                window.push(ident.scaling.apply(row), u_h[i - lead])
                 Xw, tw = window.view()
                 weights = None
                 if anchor is not None:
@@ -505,7 +507,7 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None) -> RunResul
                             None if ab is None else prior[1] + gain * (ab - prior[1]),
                         )
                 out_cost[k] = ident.state.best_cost
-            xq = regressor_rows(yr_h, u_h, i + 1, spec, dt)
+            xq = regressor_rows(yr_h, u_h, i + lead, spec, dt)
             value, unfired = system.evaluate(xq[None, :], return_unfired=True)
             u_cmd = float(value[0])
             out_unfired[k] = bool(unfired[0])

@@ -51,6 +51,7 @@ IDENTIFIER_KEYS = {
     "u_lags": [],
     "coordinates": "differences",
     "wrap": True,
+    "lead": 2,
     "mode": "hybrid",
     "consequent": "linear",
     "ridge": 0.1,
@@ -214,7 +215,7 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
             if not isinstance(value, list):
                 raise ValueError(f"identifier.{key} must be a list of integers, got {value!r}")
             reg_kwargs[key] = tuple(value)
-    for key in ("coordinates", "wrap"):
+    for key in ("coordinates", "wrap", "lead"):
         if key in ident_data:
             reg_kwargs[key] = ident_data[key]
     if "wrap" in reg_kwargs and not isinstance(reg_kwargs["wrap"], bool):
