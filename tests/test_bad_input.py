@@ -235,6 +235,8 @@ INCONSISTENT = [
         _tiny(identifier={"coordinates": "lags", "u_lags": [1]}),
         r"identifier\.u_lags",
     ),
+    _case("measurement_filter-negative", _tiny(measurement_filter=-1.0), r"measurement_filter"),
+    _case("measurement_filter-string", _tiny(measurement_filter="10"), r"measurement_filter"),
     _case("identifier.lead-zero", _tiny(identifier={"lead": 0}), r"identifier\.lead"),
     _case("identifier.lead-float", _tiny(identifier={"lead": 1.5}), r"identifier\.lead"),
     _case("identifier.lead-string", _tiny(identifier={"lead": "2"}), r"identifier\.lead"),
@@ -340,7 +342,10 @@ def test_scenario_mapping_rejected(mapping, match):
 # ------------------------------------------------------------ every numeric setting, generated
 def _numeric_settings() -> dict:
     """Every numeric setting a scenario file can hold -> its default (int or float)."""
-    out = {k: TOP_LEVEL_KEYS[k] for k in ("seed", "duration", "dt", "noise_std", "angle_bound")}
+    out = {
+        k: TOP_LEVEL_KEYS[k]
+        for k in ("seed", "duration", "dt", "noise_std", "measurement_filter", "angle_bound")
+    }
     out["voltage_limit"] = 20.0  # default None (no limit)
     out.update({f"plant.{f.name}": getattr(ArmParams(), f.name) for f in fields(ArmParams)})
     ref = ReferenceConfig()

@@ -110,3 +110,34 @@ def test_csv_reference(tmp_path):
     bad.write_text("a,b\n1,2\n")
     with pytest.raises(ValueError, match="csv_path"):
         ReferenceConfig(shape="csv", csv_path=str(bad))
+
+
+@pytest.mark.parametrize("bandwidth", [2.0, 10.0, 40.0])
+def test_low_pass_filter_is_the_zoh_of_the_continuous_filter(bandwidth):
+    """Oracle: scipy.signal.lsim of (a/(s+a))^3 with the input held between samples."""
+    from scipy import signal
+
+    from genfuzzy.reference import LowPassFilter
+
+    dt = 0.05
+    rng = np.random.default_rng(5)
+    v = rng.normal(size=200)
+    filt = LowPassFilter(bandwidth, 3, dt)
+    w = filt.apply(v)
+    sys = signal.lti([], [-bandwidth] * 3, bandwidth**3)
+    t = np.arange(v.size + 1) * dt
+    _, yout, _ = signal.lsim(sys, np.append(v, 0.0), t, interp=False)
+    # w(k) is the output after sample k has been held for one period: the continuous y((k+1) dt).
+    np.testing.assert_allclose(w, yout[1:], rtol=1e-9, atol=1e-12)
+
+
+def test_low_pass_filter_has_unit_dc_gain_and_streams_like_batch():
+    from genfuzzy.reference import LowPassFilter
+
+    a = LowPassFilter(10.0, 3, 0.05)
+    w = a.apply(np.ones(400))
+    assert w[-1] == pytest.approx(1.0, abs=1e-12)
+    b = LowPassFilter(10.0, 3, 0.05)
+    assert np.array_equal(np.array([b.step(1.0) for _ in range(400)]), w)
+    with pytest.raises(ValueError, match="bandwidth"):
+        LowPassFilter(0.0, 3, 0.05)

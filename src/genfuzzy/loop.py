@@ -34,7 +34,7 @@ from .identification import (
     valid_indices,
 )
 from .plant import ArmParams, PlantDivergenceError, SingleLinkArm
-from .reference import ReferenceConfig, reference_derivatives, reference_trajectory
+from .reference import LowPassFilter, ReferenceConfig, reference_derivatives, reference_trajectory
 
 __all__ = [
     "Disturbance",
@@ -171,6 +171,12 @@ class LoopConfig:
     excitation : ExcitationConfig
     noise_std : float
         Measurement noise (rad, standard deviation of Gaussian noise on the measured angle).
+    measurement_filter : float
+        rad/s; > 0 passes the measured angle and the applied voltage through the same
+        (a/(s+a))**3 low-pass filter (:class:`~genfuzzy.reference.LowPassFilter`) before they
+        form the identifier's rows, so its differences of the angle are not differences of
+        noise; the relation between the filtered pair is the plant's inverse as before, and the
+        controller still reads the (noise-free) reference. 0: off (the paper's raw signals).
     voltage_limit : float or None
         Saturation of the applied voltage (V).
     controller : {"fuzzy", "pid", "exact"}
@@ -218,6 +224,7 @@ class LoopConfig:
     prior_time_constant: float = 60.0
     excitation: ExcitationConfig = field(default_factory=ExcitationConfig)
     noise_std: float = 0.0
+    measurement_filter: float = 0.0
     voltage_limit: float | None = None
     controller: str = "fuzzy"
     pid_gains: tuple = (5.0, 20.0, 5.0)
@@ -409,6 +416,15 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None) -> RunResul
             ia = np.linspace(0, te.size - 1, min(config.anchor_rows, te.size)).round().astype(np.int64)
             anchor = (Xe[ia], te[ia])
         system = ident.best_system()
+        # Filtered histories for the identifier's rows (the raw ones when the filter is off).
+        if config.measurement_filter > 0:
+            filter_y = LowPassFilter(config.measurement_filter, 3, dt)
+            filter_u = LowPassFilter(config.measurement_filter, 3, dt)
+            yf_h = np.zeros(pad + n + 1)
+            uf_h = np.zeros(pad + n + 1)
+        else:
+            filter_y = filter_u = None
+            yf_h, uf_h = y_h, u_h
         if config.online_mutation_scale != 1.0:
             ga = ident.config.ga
             ident.config = replace(
@@ -484,10 +500,12 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None) -> RunResul
         y_h[i] = y
 
         if fuzzy_ctrl:
+            if filter_y is not None:
+                yf_h[i] = filter_y.step(y)
             lags_valid = all(valid_h[i - j] for j in spec.y_lags)
             if config.generations_per_sample > 0 and k >= spec.first_row + 1 and lags_valid:
-                row = regressor_rows(y_h, u_h, i, spec, dt)
-                window.push(ident.scaling.apply(row), u_h[i - lead])
+                row = regressor_rows(yf_h, uf_h, i, spec, dt)
+                window.push(ident.scaling.apply(row), uf_h[i - lead])
                 Xw, tw = window.view()
                 weights = None
                 if anchor is not None:
@@ -543,6 +561,8 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None) -> RunResul
             break
         out_u[k] = arm.last_voltage
         u_h[i] = arm.last_voltage
+        if fuzzy_ctrl and filter_u is not None:
+            uf_h[i] = filter_u.step(u_h[i])
         if callback is not None:
             callback(k, n)
         if stop is not None:

@@ -28,6 +28,7 @@ __all__ = [
     "reference_trajectory",
     "reference_model_states",
     "reference_derivatives",
+    "LowPassFilter",
 ]
 
 REFERENCE_SHAPES = ("square", "sine", "steps", "csv")
@@ -173,6 +174,32 @@ def reference_model_states(r: np.ndarray, dt: float, bandwidth: float, order: in
         x = Ad @ x + bd * r[k]
     out[r.size] = x
     return out
+
+
+class LowPassFilter:
+    """(a/(s+a))**order as a streaming discrete filter (exact ZOH), unity DC gain, from rest at 0.
+
+    ``step(v)`` takes sample v(k) and returns the filtered value after it, w(k), which depends on
+    v(0..k). The loop passes the measured angle and the applied voltage through two copies of
+    the same filter: a linear filter commutes with the (linearized) plant, so the filtered pair
+    obeys the same inverse relation as the raw one, while measurement noise above ``a`` rad/s is
+    cut before the identifier takes differences of it.
+    """
+
+    def __init__(self, bandwidth: float, order: int, dt: float):
+        if not (math.isfinite(bandwidth) and bandwidth > 0):
+            raise ValueError(f"filter bandwidth must be a finite number > 0 rad/s, got {bandwidth!r}")
+        A, B, _ = _companion(bandwidth, order)
+        self._Ad, self._bd = _zoh(A, B, dt)
+        self._x = np.zeros(order)
+
+    def step(self, value: float) -> float:
+        self._x = self._Ad @ self._x + self._bd * value
+        return float(self._x[0])
+
+    def apply(self, values: np.ndarray) -> np.ndarray:
+        """Filter a whole sequence (continuing from the current state)."""
+        return np.array([self.step(v) for v in np.asarray(values, dtype=float)])
 
 
 def reference_model_output(r: np.ndarray, dt: float, bandwidth: float, order: int = 3) -> np.ndarray:
