@@ -214,14 +214,14 @@ class LoopConfig:
     disturbances: tuple = ()
     reference: ReferenceConfig = field(default_factory=ReferenceConfig)
     identifier: IdentifierConfig = field(default_factory=IdentifierConfig)
-    window: int = 600
+    window: int = 400
     generations_per_sample: int = 1
     warm_generations: int = 200
     online_mutation_scale: float = 0.05
     anchor_rows: int = 0
     anchor_weight: float = 0.1
     ridge_target: str = "warm"
-    prior_time_constant: float = 60.0
+    prior_time_constant: float = 5.0
     excitation: ExcitationConfig = field(default_factory=ExcitationConfig)
     noise_std: float = 0.0
     measurement_filter: float = 0.0

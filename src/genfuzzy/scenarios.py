@@ -63,14 +63,14 @@ IDENTIFIER_KEYS = {
     "output_sigma": 0.05,
     "min_width": 0.02,
     "max_width": 4.0,
-    "window": 600,
+    "window": 400,
     "generations_per_sample": 1,
     "warm_generations": 200,
     "online_mutation_scale": 0.05,
     "anchor_rows": 0,
     "anchor_weight": 0.1,
     "ridge_target": "warm",
-    "prior_time_constant": 60.0,
+    "prior_time_constant": 5.0,
 }
 PID_KEYS = {"kp": 5.0, "ki": 20.0, "kd": 5.0}  # grid-tuned at 2 kg, see README
 FEEDBACK_KEYS = {"kp": 0.0, "kd": 0.0}
