@@ -392,6 +392,8 @@ STRICTLY_POSITIVE = {
     "reference.period",
     "reference.bandwidth",
     "reference.order",
+    "measurement_filter_order",
+    "identifier.lead",
     "reference.step_time",
     "identifier.rules",
     "identifier.init_width",

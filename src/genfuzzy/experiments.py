@@ -112,6 +112,7 @@ def settings_dict(scenario: Scenario) -> dict:
             "ga": asdict(ident.ga),
             "noise_std": loop.noise_std,
             "measurement_filter": loop.measurement_filter,
+            "measurement_filter_order": loop.measurement_filter_order,
             "voltage_limit": loop.voltage_limit,
             "controller": loop.controller,
         }

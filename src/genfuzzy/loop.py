@@ -173,10 +173,13 @@ class LoopConfig:
         Measurement noise (rad, standard deviation of Gaussian noise on the measured angle).
     measurement_filter : float
         rad/s; > 0 passes the measured angle and the applied voltage through the same
-        (a/(s+a))**3 low-pass filter (:class:`~genfuzzy.reference.LowPassFilter`) before they
+        (a/(s+a))**order low-pass filter (:class:`~genfuzzy.reference.LowPassFilter`) before they
         form the identifier's rows, so its differences of the angle are not differences of
         noise; the relation between the filtered pair is the plant's inverse as before, and the
         controller still reads the (noise-free) reference. 0: off (the paper's raw signals).
+    measurement_filter_order : int
+        Order of that filter (1..8): an order above 3 also bounds the noise in the third
+        difference, whose gain a filter of order 3 only flattens to a**3 above ``a``.
     voltage_limit : float or None
         Saturation of the applied voltage (V).
     controller : {"fuzzy", "pid", "exact"}
@@ -225,6 +228,7 @@ class LoopConfig:
     excitation: ExcitationConfig = field(default_factory=ExcitationConfig)
     noise_std: float = 0.0
     measurement_filter: float = 0.0
+    measurement_filter_order: int = 3
     voltage_limit: float | None = None
     controller: str = "fuzzy"
     pid_gains: tuple = (5.0, 20.0, 5.0)
@@ -418,8 +422,8 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None) -> RunResul
         system = ident.best_system()
         # Filtered histories for the identifier's rows (the raw ones when the filter is off).
         if config.measurement_filter > 0:
-            filter_y = LowPassFilter(config.measurement_filter, 3, dt)
-            filter_u = LowPassFilter(config.measurement_filter, 3, dt)
+            filter_y = LowPassFilter(config.measurement_filter, config.measurement_filter_order, dt)
+            filter_u = LowPassFilter(config.measurement_filter, config.measurement_filter_order, dt)
             yf_h = np.zeros(pad + n + 1)
             uf_h = np.zeros(pad + n + 1)
         else:

@@ -35,6 +35,7 @@ TOP_LEVEL_KEYS = {
     "dt": 0.05,
     "noise_std": 0.0,
     "measurement_filter": 0.0,
+    "measurement_filter_order": 3,
     "voltage_limit": None,
     "controller": "fuzzy",
     "angle_bound": 1e4,
@@ -161,6 +162,9 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
         raise ValueError(f"duration / dt must be at most 2e7 samples, got {duration / dt:.3g}")
     noise = _number("noise_std", top["noise_std"], low=0, high=1.0)
     mfilter = _number("measurement_filter", top["measurement_filter"], low=0, high=1e4)
+    mfilter_order = _number(
+        "measurement_filter_order", top["measurement_filter_order"], low=1, high=8, integer=True
+    )
     vlim = _number("voltage_limit", top["voltage_limit"], low=0, low_open=True, high=1e4, allow_none=True)
     angle_bound = _number("angle_bound", top["angle_bound"], low=0, low_open=True, high=1e12)
     controller = top["controller"]
@@ -400,6 +404,7 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
         excitation=excitation,
         noise_std=float(noise),
         measurement_filter=float(mfilter),
+        measurement_filter_order=int(mfilter_order),
         voltage_limit=None if vlim is None else float(vlim),
         controller=controller,
         pid_gains=(float(pid["kp"]), float(pid["ki"]), float(pid["kd"])),
