@@ -207,19 +207,65 @@ def _py(v):
     return v.item() if isinstance(v, np.generic) else v
 
 
-def run_scenario(scenario: Scenario, out_dir=None, *, callback=None, stop=None, figures=True):
+def run_scenario(scenario: Scenario, out_dir=None, *, callback=None, stop=None, figures=True, views=False):
     """Run one scenario; write ``<name>.csv`` and figures to ``out_dir`` if given.
+
+    ``views`` (fuzzy controller only) also records the rules and their firing
+    (:class:`~genfuzzy.views.RuleRecorder`) and writes :func:`view_figures`.
 
     Returns ``(result, summary)``.
     """
-    result = run_online(scenario.loop, scenario.seed, callback=callback, stop=stop)
+    recorder = None
+    if views and scenario.loop.controller == "fuzzy":
+        from .views import RuleRecorder
+
+        recorder = RuleRecorder(scenario.loop)
+    result = run_online(scenario.loop, scenario.seed, callback=callback, stop=stop, observer=recorder)
     summary = summarize_run(scenario, result)
     if out_dir is not None:
         out_dir = Path(out_dir)
         write_timeseries(out_dir / f"{scenario.name}.csv", result)
         if figures and result.n > 1:
             scenario_figures(scenario, result, out_dir)
+        if recorder is not None and result.n > 1:
+            view_figures(scenario, result, recorder, out_dir)
     return result, summary
+
+
+#: File suffixes of :func:`view_figures` (``<name><suffix>.png``), in the order reports list them.
+VIEW_SUFFIXES = ("-rules", "-firing", "-identifier-cost")
+
+
+def view_figures(scenario: Scenario, result: RunResult, recorder, out_dir) -> list:
+    """The researcher's views of one run: membership functions at the recorder's snapshots,
+    rule firing over the run, the identifier's cost per sample; and ``<name>-rules.json`` with
+    the snapshots (physical units) and how far the rules moved."""
+    out_dir = Path(out_dir)
+    name = scenario.name
+    dist = scenario.loop.disturbances
+    phi, t, unfired = recorder.firing_matrix()
+    files = [
+        plots.plot_membership_snapshots(
+            recorder.snapshots, out_dir / f"{name}-rules.png", title=f"{name}: membership functions"
+        ),
+        plots.plot_rule_firing(
+            phi,
+            t,
+            out_dir / f"{name}-firing.png",
+            title=f"{name}: normalized rule firing for the controller's query",
+            disturbances=dist,
+            result=result,
+            unfired=unfired,
+        ),
+        plots.plot_identifier_cost(
+            result,
+            out_dir / f"{name}-identifier-cost.png",
+            title=f"{name}: identifier's best cost per sample",
+            disturbances=dist,
+        ),
+    ]
+    write_json(out_dir / f"{name}-rules.json", _clean(recorder.to_dict()))
+    return files
 
 
 def scenario_figures(scenario: Scenario, result: RunResult, out_dir) -> list:

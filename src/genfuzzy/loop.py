@@ -361,7 +361,7 @@ def _exact_inverse_voltage(params: ArmParams, yr_derivs: np.ndarray) -> float:
     return c3 * d3 + c2 * d2 + c1 * d1 + c0
 
 
-def run_online(config: LoopConfig, rng, *, callback=None, stop=None) -> RunResult:
+def run_online(config: LoopConfig, rng, *, callback=None, stop=None, observer=None) -> RunResult:
     """Run the online identify-and-control loop (or a baseline controller through the same loop).
 
     Parameters
@@ -374,6 +374,13 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None) -> RunResul
     stop : callable() -> str or None
         Polled every sample; a non-empty string stops the run cleanly with that reason
         (used for SIGINT / SIGTERM). Everything produced so far is returned.
+    observer : object or None
+        Watches the fuzzy controller (ignored for the baselines; e.g.
+        :class:`genfuzzy.views.RuleRecorder`): ``observer.on_warm_start(system, warm_info)`` once
+        after the warm start, then ``observer.on_sample(k, t, system, xn)`` after every sample's
+        control computation, with the sample index, its time (s), the controller's system that
+        computed u(k) and the normalized query row ``xn`` (n,) it evaluated. Read-only: the
+        observer must not change what it is given.
     """
     rng = np.random.default_rng(rng)
     warm_rng, ga_rng, noise_rng, fault_rng = rng.spawn(4)
@@ -416,6 +423,8 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None) -> RunResul
             ia = np.linspace(0, te.size - 1, min(config.anchor_rows, te.size)).round().astype(np.int64)
             anchor = (Xe[ia], te[ia])
         system = ident.best_system()
+        if observer is not None:
+            observer.on_warm_start(system, warm_info)
         # Filtered histories for the identifier's rows (the raw ones when the filter is off).
         if config.measurement_filter > 0:
             filter_y = LowPassFilter(config.measurement_filter, 3, dt)
@@ -565,6 +574,8 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None) -> RunResul
             uf_h[i] = filter_u.step(u_h[i])
         if callback is not None:
             callback(k, n)
+        if observer is not None and fuzzy_ctrl:
+            observer.on_sample(k, tk, system, ident.scaling.apply(xq))
         if stop is not None:
             why = stop()
             if why:

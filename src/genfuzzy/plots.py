@@ -15,13 +15,24 @@ __all__ = [
     "plot_cost_history",
     "plot_tracking",
     "plot_overlay",
+    "plot_membership_snapshots",
+    "plot_rule_firing",
+    "plot_identifier_cost",
 ]
 
 
-def _save(fig, path) -> Path:
+def _save(fig, path, *, palette: bool = False) -> Path:
+    """Save and close; ``palette`` stores the PNG with 256 colors (a third of the size for
+    figures of many thin lines, indistinguishable at this resolution)."""
     path = Path(path)
     fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
+    if palette:
+        from PIL import Image
+
+        with Image.open(path) as im:
+            small = im.convert("RGB").quantize(colors=256)
+        small.save(path, optimize=True)
     return path
 
 
@@ -135,3 +146,177 @@ def plot_overlay(results: dict, path, *, title: str, disturbances=(), t0=None, t
         a.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="upper right")
     return _save(fig, path)
+
+
+def _mark_disturbances(axes, disturbances, *, label_ax=None) -> None:
+    for d in disturbances:
+        for a in axes:
+            a.axvline(d.time, color="tab:red", ls=":", lw=1.2)
+        if label_ax is not None:
+            label_ax.annotate(
+                ", ".join(f"{k} = {v:g}" for k, v in d.changes.items()),
+                (d.time, 1.0),
+                xycoords=("data", "axes fraction"),
+                xytext=(3, -3),
+                textcoords="offset points",
+                va="top",
+                fontsize=8,
+                color="tab:red",
+            )
+
+
+def _rule_colors(R: int):
+    cmap = plt.get_cmap("tab10" if R <= 10 else "tab20" if R <= 20 else "viridis")
+    return [cmap(L if R <= 20 else L / max(R - 1, 1)) for L in range(R)]
+
+
+def plot_membership_snapshots(snapshots, path, *, title: str = "Membership functions") -> Path:
+    """The rules' triangular membership functions, one column per input, one row per snapshot.
+
+    ``snapshots``: :class:`genfuzzy.views.RuleSnapshot` list (e.g. warm start, before a change,
+    end). Rule L keeps its color (and its number at the peak) in every row; the previous row's
+    triangles are drawn in light gray behind. The bottom row shows every rule's center (marker)
+    and support (line) per snapshot side by side, so one reads off how far each rule moved. The
+    dotted lines bound the inputs' scaled range (the data the scaling was fitted to, with its
+    margins).
+    """
+    from .views import input_units
+
+    snapshots = list(snapshots)
+    first = snapshots[0]
+    names = first.input_names
+    units = input_units(names)
+    R, n = first.centers.shape
+    colors = _rule_colors(R)
+    S = len(snapshots)
+    fig, axes = plt.subplots(
+        S + 1,
+        n,
+        figsize=(3.1 * n, 1.8 * S + 0.25 * R + 1.2),
+        squeeze=False,
+        sharex="col",
+        height_ratios=[1] * S + [max(1.0, 0.14 * R)],
+    )
+    snap_colors = ["0.45", "tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown"]
+    snap_colors = [snap_colors[j % len(snap_colors)] for j in range(S - 1)] + ["tab:red"]
+    markers = ["o", "s", "D", "v", "P", "X"]
+    offset, scale = first.system.input_offset, first.system.input_scale
+    for i in range(n):
+        cn = np.concatenate([(s.centers[:, i] - offset[i]) / scale[i] for s in snapshots])
+        lo_n = max(min(0.0, float(cn.min())), -0.5) - 0.05
+        hi_n = min(max(1.0, float(cn.max())), 1.5) + 0.05
+        lo, hi = offset[i] + lo_n * scale[i], offset[i] + hi_n * scale[i]
+        for row, snap in enumerate(snapshots):
+            ax = axes[row, i]
+            if row > 0:
+                prev = snapshots[row - 1]
+                for L in range(R):
+                    c, w = prev.centers[L, i], prev.widths[L, i]
+                    ax.plot([c - w / 2, c, c + w / 2], [0, 1, 0], color="0.82", lw=1.4, zorder=1)
+            for L in range(R):
+                c, w = snap.centers[L, i], snap.widths[L, i]
+                ax.plot([c - w / 2, c, c + w / 2], [0, 1, 0], color=colors[L], lw=0.9, zorder=2)
+                if R <= 20 and lo <= c <= hi:
+                    ax.annotate(str(L), (c, 1.0), fontsize=6, ha="center", va="bottom", color=colors[L])
+            ax.set_ylim(0, 1.18)
+            if i == 0:
+                ax.set_ylabel(f"{snap.label}\nmembership", fontsize=9)
+            else:
+                ax.set_yticklabels([])
+            if row == 0:
+                ax.set_title(names[i], fontsize=10)
+        ax = axes[S, i]
+        for j, snap in enumerate(snapshots):
+            yy = np.arange(R) + (j - (S - 1) / 2) * (0.6 / max(S, 1))
+            c, w = snap.centers[:, i], snap.widths[:, i]
+            ax.hlines(yy, c - w / 2, c + w / 2, color=snap_colors[j], lw=0.6, alpha=0.5)
+            ax.plot(c, yy, markers[j % len(markers)], color=snap_colors[j], ms=3.5, label=snap.label)
+        ax.set_ylim(-0.6, R - 0.4)
+        if R <= 20:
+            ax.set_yticks(range(R))
+            ax.tick_params(axis="y", labelsize=7)
+        if i == 0:
+            ax.set_ylabel("rule (center, support)", fontsize=9)
+        else:
+            ax.set_yticklabels([])
+        ax.set_xlabel(f"{names[i]} ({units[i]})" if units[i] else names[i])
+        for row in range(S + 1):
+            for edge in (offset[i], offset[i] + scale[i]):
+                axes[row, i].axvline(edge, color="k", ls=":", lw=0.7)
+            axes[row, i].grid(alpha=0.3)
+            axes[row, i].set_xlim(lo, hi)
+    axes[S, n - 1].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7)
+    fig.suptitle(title + (" (gray triangles: the row above)" if S > 1 else ""), fontsize=11)
+    fig.tight_layout()
+    return _save(fig, path, palette=True)
+
+
+def plot_rule_firing(
+    phi, t, path, *, title: str = "Rule firing", disturbances=(), result=None, unfired=None
+) -> Path:
+    """Heat map of the rules' normalized firing (rules x time) for the controller's query.
+
+    ``phi`` (M, R) rows of normalized firing at times ``t`` (M,) s. With ``result`` (a
+    :class:`~genfuzzy.loop.RunResult`) a panel above shows the reference and the plant angle;
+    ``unfired`` (M,) marks samples where no rule fired (the nearest rule's output was used).
+    """
+    phi = np.asarray(phi, dtype=float)
+    t = np.asarray(t, dtype=float)
+    M, R = phi.shape
+    if result is not None:
+        fig, (axr, ax) = plt.subplots(
+            2, 1, figsize=(9, 5.2), sharex=True, height_ratios=[1, 2.2], constrained_layout=True
+        )
+        axr.plot(result.t, result.yr, color="k", lw=1.0, label="reference model output $y_r$")
+        axr.plot(result.t, result.theta, color="tab:blue", lw=0.9, ls="--", label="plant angle $\\theta$")
+        axr.set_ylabel("angle (rad)")
+        axr.grid(alpha=0.3)
+        axr.legend(loc="upper right", fontsize=7)
+        axr.set_title(title)
+        axes = (axr, ax)
+    else:
+        fig, ax = plt.subplots(figsize=(9, 3.8), constrained_layout=True)
+        ax.set_title(title)
+        axes = (ax,)
+    step = float(np.median(np.diff(t))) if M > 1 else 1.0
+    im = ax.imshow(
+        phi.T,
+        aspect="auto",
+        origin="lower",
+        interpolation="nearest",
+        extent=(t[0] - step / 2, t[-1] + step / 2, -0.5, R - 0.5) if M else None,
+        cmap="magma",
+        vmin=0.0,
+        vmax=float(min(1.0, max(phi.max(), 1e-6))) if M else 1.0,
+    )
+    if unfired is not None and np.any(unfired):
+        ax.plot(t[unfired], np.full(np.count_nonzero(unfired), R - 0.5), "|", color="tab:cyan", ms=6,
+                label="no rule fired (nearest rule used)")
+        ax.legend(loc="upper right", fontsize=7)
+    ax.set_ylabel("rule")
+    ax.set_yticks(range(R) if R <= 20 else np.linspace(0, R - 1, 7).round().astype(int))
+    ax.set_xlabel("time (s)")
+    fig.colorbar(im, ax=ax, label="normalized firing $\\phi_L$", pad=0.01)
+    _mark_disturbances(axes, disturbances, label_ax=axes[0])
+    return _save(fig, path, palette=True)
+
+
+def plot_identifier_cost(result, path, *, title: str = "Identifier cost", disturbances=()) -> Path:
+    """The identifier's best cost (MSE on its sliding window, V^2) after each sample, log scale,
+    with the warm start's cost and the disturbances marked."""
+    fig, ax = plt.subplots(figsize=(8, 3.6))
+    cost = np.asarray(result.best_cost, dtype=float)
+    ok = np.isfinite(cost) & (cost > 0)
+    ax.semilogy(result.t[ok], cost[ok], color="tab:purple", lw=1.0, label="best cost on the window")
+    warm = (result.warm_start or {}).get("best_cost")
+    if warm is not None and warm > 0:
+        ax.axhline(warm, color="gray", ls="--", lw=1, label="after the warm start (excitation data)")
+    if not ok.any():
+        ax.text(0.5, 0.5, "no online cost (identifier frozen)", transform=ax.transAxes, ha="center")
+    _mark_disturbances((ax,), disturbances, label_ax=ax)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("best cost, MSE (V$^2$)")
+    ax.set_title(title)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(loc="lower right", fontsize=8)
+    return _save(fig, path, palette=True)
