@@ -218,10 +218,11 @@ def _cmd_identify(args) -> int:
 
 
 # ----------------------------------------------------------------------------------- run, paper
-def _run_scenarios(scenarios, out, workers: int, stop, data: dict) -> None:
+def _run_scenarios(scenarios, out, workers: int, stop, data: dict, views: bool = False) -> None:
     """Run scenarios (writing their files to ``out``) in order or on a process pool; record each
     summary in ``data["scenarios"]`` and rewrite ``summary.json`` as each finishes. On a signal,
-    queued runs are cancelled and running ones interrupted (their partial results are kept)."""
+    queued runs are cancelled and running ones interrupted (their partial results are kept).
+    ``views``: also the rule and firing views of each run (see ``genfuzzy.views``)."""
     from .experiments import run_scenario, write_json
 
     def record(name, summary):
@@ -231,13 +232,13 @@ def _run_scenarios(scenarios, out, workers: int, stop, data: dict) -> None:
 
     if workers == 1:
         for sc in scenarios:
-            _, summary = run_scenario(sc, out, stop=stop)
+            _, summary = run_scenario(sc, out, stop=stop, views=views)
             record(sc.name, summary)
             if stop():
                 return
         return
     with ProcessPoolExecutor(max_workers=workers) as pool:
-        futures = [pool.submit(_run_one, (sc, out)) for sc in scenarios]
+        futures = [pool.submit(_run_one, (sc, out, views)) for sc in scenarios]
         stopped = False
         for fut in futures:
             if stop() and not stopped:
@@ -268,11 +269,11 @@ def _stop_pool(pool, futures) -> None:
 
 def _run_one(payload):
     """Worker: run one scenario and write its files (top-level for process pools)."""
-    scenario, out_dir = payload
+    scenario, out_dir, views = payload
     from .experiments import run_scenario
 
     stop = _Stop().install() if os.getpid() != _MAIN_PID else None
-    _, summary = run_scenario(scenario, out_dir, stop=stop)
+    _, summary = run_scenario(scenario, out_dir, stop=stop, views=views)
     return scenario.name, summary
 
 
@@ -310,7 +311,9 @@ def _cmd_run(args) -> int:
     stop = _Stop().install()
     bar = _progress(scenario.loop.n_samples, scenario.name)
     started = time.perf_counter()
-    result, summary = run_scenario(scenario, out, callback=lambda k, n: bar.update(1), stop=stop)
+    result, summary = run_scenario(
+        scenario, out, callback=lambda k, n: bar.update(1), stop=stop, views=args.views
+    )
     bar.close()
     complete = result.status == "complete"
     data = {
@@ -368,7 +371,7 @@ def _cmd_paper(args) -> int:
             tasks.append((key, dataclasses.replace(sc, name=key)))
     print(f"{len(tasks)} control runs on {args.workers} worker(s) ...", flush=True)
     if not stop():
-        _run_scenarios([sc for _, sc in tasks], out, args.workers, stop, data)
+        _run_scenarios([sc for _, sc in tasks], out, args.workers, stop, data, views=args.views)
     data["seconds"] = time.perf_counter() - started
     data["complete"] = (
         (not stop())
@@ -540,6 +543,13 @@ def _run_one_result(scenario):
 
 
 # ----------------------------------------------------------------------------------------- main
+_VIEWS_HELP = (
+    "also write, per run, the membership functions after the warm start, before each load change "
+    "and at the end (<name>-rules.png, .json), the rules' firing over the run (<name>-firing.png) "
+    "and the identifier's cost per sample (<name>-identifier-cost.png)"
+)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="genfuzzy", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
@@ -568,6 +578,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("scenario")
     sp.add_argument("--out", required=True)
     sp.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    sp.add_argument("--views", action="store_true", help=_VIEWS_HELP)
     sp.set_defaults(func=_cmd_run)
 
     sp = sub.add_parser("paper", help="reproduce the paper's experiments (Figs. 6-16) with our defaults")
@@ -578,6 +589,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--generations", type=int, default=None, help="identification generations (1800)")
     sp.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
     sp.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    sp.add_argument("--views", action="store_true", help=_VIEWS_HELP)
     sp.set_defaults(func=_cmd_paper)
 
     sp = sub.add_parser("compare", help="genfuzzy against PID, frozen, paper preset and exact inverse")

@@ -290,8 +290,14 @@ def plot_rule_firing(
         vmax=float(min(1.0, max(phi.max(), 1e-6))) if M else 1.0,
     )
     if unfired is not None and np.any(unfired):
-        ax.plot(t[unfired], np.full(np.count_nonzero(unfired), R - 0.5), "|", color="tab:cyan", ms=6,
-                label="no rule fired (nearest rule used)")
+        ax.plot(
+            t[unfired],
+            np.full(np.count_nonzero(unfired), R - 0.5),
+            "|",
+            color="tab:cyan",
+            ms=6,
+            label="no rule fired (nearest rule used)",
+        )
         ax.legend(loc="upper right", fontsize=7)
     ax.set_ylabel("rule")
     ax.set_yticks(range(R) if R <= 20 else np.linspace(0, R - 1, 7).round().astype(int))

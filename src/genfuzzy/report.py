@@ -20,6 +20,10 @@ COLUMNS = (
 )
 
 
+#: A run's figures, ``<name><suffix>.png``, in report order; the last three only with ``--views``.
+FIGURE_SUFFIXES = ("", "-after-change", "-converged", "-rules", "-firing", "-identifier-cost")
+
+
 def _fmt(v) -> str:
     if v is None:
         return "never" if v is None else ""
@@ -76,7 +80,7 @@ def write_run_report(out_dir, data: dict, title: str) -> Path:
         ]
     lines += [metrics_table(data["scenarios"]), ""]
     for name, s in data["scenarios"].items():
-        for suffix in ("", "-after-change", "-converged"):
+        for suffix in FIGURE_SUFFIXES:
             f = out_dir / f"{name}{suffix}.png"
             if f.exists():
                 lines.append(f"![{name}{suffix}]({f.name})")
@@ -136,7 +140,7 @@ def write_paper_report(out_dir, data: dict, scenarios: dict, seeds) -> Path:
             lines.append(f"| {name} | " + " | ".join(cells) + " |")
         lines.append("")
     for name in data["scenarios"]:
-        for suffix in ("", "-after-change", "-converged"):
+        for suffix in FIGURE_SUFFIXES:
             f = out_dir / f"{name}{suffix}.png"
             if f.exists():
                 lines.append(f"![{name}{suffix}]({f.name})")
