@@ -172,7 +172,12 @@ def test_observer_changes_nothing_and_figures_are_written(tmp_path):
     assert [s["label"] for s in data["snapshots"]] == ["warm start", "before change at 4 s", "end"]
     assert data["firing_rows"] == res.n and len(data["mean_firing"]) == sc.loop.identifier.n_rules
     assert data["snapshots"][0]["input_units"] == ["rad", "rad/s", "rad/s$^2$", "rad/s$^3$"]
-    assert data["movement"][0]["from"] == "warm start" and data["movement"][0]["to"] == "end"
+    moves = [(m["from"], m["to"]) for m in data["movement"]]
+    assert moves == [
+        ("warm start", "before change at 4 s"),
+        ("before change at 4 s", "end"),
+        ("warm start", "end"),
+    ]
     # A baseline has no rules: no views, no error.
     pid = scenario_from_mapping({**TINY, "controller": "pid"}, "pid")
     run_scenario(pid, views, views=True)

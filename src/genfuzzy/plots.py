@@ -148,13 +148,26 @@ def plot_overlay(results: dict, path, *, title: str, disturbances=(), t0=None, t
     return _save(fig, path)
 
 
+_PARAM_UNITS = {
+    "mass": "kg",
+    "length": "m",
+    "inertia": "kg m$^2$",
+    "friction": "N m s/rad",
+    "resistance": "ohm",
+    "inductance": "H",
+    "back_emf": "V s/rad",
+    "torque_constant": "N m/A",
+    "gravity": "m/s$^2$",
+}
+
+
 def _mark_disturbances(axes, disturbances, *, label_ax=None) -> None:
     for d in disturbances:
         for a in axes:
             a.axvline(d.time, color="tab:red", ls=":", lw=1.2)
         if label_ax is not None:
             label_ax.annotate(
-                ", ".join(f"{k} = {v:g}" for k, v in d.changes.items()),
+                ", ".join(f"{k} = {v:g} {_PARAM_UNITS.get(k, '')}".rstrip() for k, v in d.changes.items()),
                 (d.time, 1.0),
                 xycoords=("data", "axes fraction"),
                 xytext=(3, -3),

@@ -257,16 +257,13 @@ class RuleRecorder:
         return np.asarray(self._k, dtype=np.int64)
 
     def to_dict(self) -> dict:
-        """JSON-ready: the snapshots, the rules' movement from the warm start (and across each
-        change) to the end, and the share of the run each rule carried (mean firing)."""
+        """JSON-ready: the snapshots, the rules' movement between consecutive snapshots and from
+        the warm start to the end, and the share of the run each rule carried (mean firing)."""
         snaps = self.snapshots
         phi, _, unfired = self.firing_matrix()
-        moves = []
-        if len(snaps) >= 2:
+        moves = [rule_movement(a, b) for a, b in zip(snaps[:-1], snaps[1:], strict=True)]
+        if len(snaps) > 2:
             moves.append(rule_movement(snaps[0], snaps[-1]))
-            for s in snaps[1:-1]:
-                if s.label.startswith("before change"):
-                    moves.append(rule_movement(s, snaps[-1]))
         return {
             "snapshots": [s.to_dict() for s in snaps],
             "movement": moves,
