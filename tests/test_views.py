@@ -218,3 +218,13 @@ def test_cli_run_views(tmp_path):
         assert (out / name).stat().st_size > 0
         assert f"({name})" in report
     assert (out / "tiny-rules.json").exists()
+
+
+def test_paper_worker_passes_views(tmp_path):
+    """``paper --views`` runs each scenario through the worker function with the flag."""
+    from genfuzzy.cli import _run_one
+
+    sc = scenario_from_mapping(TINY, "w")
+    name, summary = _run_one((sc, tmp_path, True))
+    assert name == "w" and summary["status"] == "complete"
+    assert (tmp_path / "w-rules.png").stat().st_size > 0
