@@ -67,15 +67,18 @@ VARIANTS = {
     ),
     "warm-50": ("warm start: 50 generations", {"identifier.warm_generations": 50}),
     "noise": ("noise 0.005 rad, no filter", {"noise_std": 0.005}),
-    "noise-filter-5": (
-        "noise 0.005 rad, measurement filter 5 rad/s",
-        {"noise_std": 0.005, "measurement_filter": 5.0},
+    "noise-filter-10-o5": (
+        "noise 0.005 rad, measurement filter 10 rad/s, order 5",
+        {"noise_std": 0.005, "measurement_filter": 10.0, "measurement_filter_order": 5},
     ),
-    "noise-filter-10": (
-        "noise 0.005 rad, measurement filter 10 rad/s",
-        {"noise_std": 0.005, "measurement_filter": 10.0},
+    "noise-filter-5-o4": (
+        "noise 0.005 rad, measurement filter 5 rad/s, order 4",
+        {"noise_std": 0.005, "measurement_filter": 5.0, "measurement_filter_order": 4},
     ),
-    "filter-10": ("no noise, measurement filter 10 rad/s", {"measurement_filter": 10.0}),
+    "filter-10-o5": (
+        "no noise, measurement filter 10 rad/s, order 5",
+        {"measurement_filter": 10.0, "measurement_filter_order": 5},
+    ),
 }
 
 METRICS = ("rmse_nominal", "rmse_after_change", "rmse_final", "recovery_time_s", "ms_per_sample")

@@ -559,8 +559,20 @@ SUITE_CASES = {
     },
     "friction-half": {"disturbance": [{"time": 60.0, "friction": 0.25}]},
     "friction-double": {"disturbance": [{"time": 60.0, "friction": 1.0}]},
-    "noise-0.001": {"noise_std": 0.001, "disturbance": [{"time": 60.0, "mass": 3.0}]},
-    "noise-0.005": {"noise_std": 0.005, "disturbance": [{"time": 60.0, "mass": 3.0}]},
+    # With a noisy sensor the user switches the measurement filter on (without it: see the
+    # README's choices study, noise 0.005 rad ends near 0.28 rad).
+    "noise-0.001": {
+        "noise_std": 0.001,
+        "measurement_filter": 10.0,
+        "measurement_filter_order": 5,
+        "disturbance": [{"time": 60.0, "mass": 3.0}],
+    },
+    "noise-0.005": {
+        "noise_std": 0.005,
+        "measurement_filter": 10.0,
+        "measurement_filter_order": 5,
+        "disturbance": [{"time": 60.0, "mass": 3.0}],
+    },
     "sine": {"reference": {"shape": "sine"}, "disturbance": [{"time": 60.0, "mass": 3.0}]},
     "random-steps": {
         "reference": {"shape": "steps", "amplitude": 1.2, "step_time": 5.0},
