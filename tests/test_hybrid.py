@@ -1,7 +1,14 @@
 import numpy as np
 import pytest
 
-from genfuzzy._hybrid import HAVE_NUMBA, fit_outputs, fit_outputs_reference, normalized_firing
+from genfuzzy._hybrid import (
+    HAVE_NUMBA,
+    fit_linear,
+    fit_linear_reference,
+    fit_outputs,
+    fit_outputs_reference,
+    normalized_firing,
+)
 
 
 def _random_case(rng, P=4, R=12, n=3, N=80, width=(0.2, 0.8)):
@@ -74,3 +81,134 @@ def test_ridge_keeps_unreached_rules_at_prior():
 
 def test_numba_available_in_ci():
     assert HAVE_NUMBA
+
+
+# ------------------------------------------------------------------------------------------------
+# First-order consequents: the compiled fit against the dense reference (the oracle)
+# ------------------------------------------------------------------------------------------------
+
+
+def _linear_case(rng, P=5, R=6, n=3, N=120, width=(0.3, 1.5)):
+    C, W, Y0, X, t = _random_case(rng, P=P, R=R, n=n, N=N, width=width)
+    A0 = rng.normal(0, 1, (P, R, n))
+    return C, W, Y0, A0, X, t
+
+
+def _assert_linear_close(got, ref, rtol=1e-9):
+    (y1, a1, c1, u1), (y2, a2, c2, u2) = got, ref
+    scale = max(np.abs(y2).max(), np.abs(a2).max(), 1.0)
+    np.testing.assert_allclose(y1, y2, rtol=rtol, atol=rtol * scale)
+    np.testing.assert_allclose(a1, a2, rtol=rtol, atol=rtol * scale)
+    np.testing.assert_allclose(c1, c2, rtol=rtol, atol=1e-15)
+    assert np.array_equal(u1, u2)
+
+
+@pytest.mark.parametrize(
+    "shape", [dict(P=1, R=1, n=1), dict(P=5, R=6, n=3), dict(P=37, R=10, n=4, N=400), dict(P=3, R=4, n=6)]
+)
+@pytest.mark.parametrize("width", [(0.05, 0.3), (0.3, 1.5), (1e-6, 1e-5), (1e5, 1e6)])
+def test_linear_kernel_equals_dense_reference(shape, width):
+    """Random systems, including samples no rule fires (narrow) and all rules firing alike (wide)."""
+    rng = np.random.default_rng(11)
+    C, W, Y0, A0, X, t = _linear_case(rng, width=width, **shape)
+    got = fit_linear(C, W, Y0, A0, X, t, 1e-2)
+    ref = fit_linear_reference(C, W, Y0, A0, X, t, 1e-2)
+    _assert_linear_close(got, ref)
+    if width[1] < 1e-3:
+        assert got[3].min() > 0, "the narrow case should have unfired samples"
+
+
+@pytest.mark.parametrize("ridge", [0.0, 1e-6, 0.1, 10.0])
+def test_linear_kernel_weights_and_ridge(ridge):
+    """Row weights (online anchor rows) and ridge strengths, against the weighted dense reference."""
+    rng = np.random.default_rng(12)
+    C, W, Y0, A0, X, t = _linear_case(rng, P=20, R=8, n=4, N=200, width=(0.6, 1.6))
+    weights = np.ones(200)
+    weights[-30:] = 7.5
+    got = fit_linear(C, W, Y0, A0, X, t, ridge, weights=weights)
+    ref = fit_linear_reference(C, W, Y0, A0, X, t, ridge, weights=weights)
+    _assert_linear_close(got, ref, rtol=1e-9 if ridge > 0 else 1e-7)
+    # weights of one are no weights
+    _assert_linear_close(
+        fit_linear(C, W, Y0, A0, X, t, ridge, weights=np.ones(200)), fit_linear(C, W, Y0, A0, X, t, ridge)
+    )
+
+
+def test_linear_weighted_reference_is_row_repetition():
+    """Integer weights weigh a row like repeating it (the reference's definition of weights)."""
+    rng = np.random.default_rng(13)
+    C, W, Y0, A0, X, t = _linear_case(rng, P=3, R=4, n=2, N=40)
+    weights = rng.integers(1, 4, 40).astype(float)
+    rep = np.repeat(np.arange(40), weights.astype(int))
+    y1, a1, c1, _ = fit_linear_reference(C, W, Y0, A0, X, t, 0.05, weights=weights)
+    y2, a2, c2, _ = fit_linear_reference(C, W, Y0, A0, X[rep], t[rep], 0.05)
+    np.testing.assert_allclose(y1, y2, rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(a1, a2, rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(c1, c2, rtol=1e-10)
+
+
+def test_linear_rank_deficient_without_ridge():
+    """ridge 0, a rule no sample reaches and collinear inputs: slopes not identifiable, cost is."""
+    rng = np.random.default_rng(14)
+    C, W, Y0, A0, X, t = _linear_case(rng, P=4, R=5, n=2, N=60)
+    C[:, 4] = 50.0
+    W[:, 4] = 0.1
+    X[:, 1] = X[:, 0]
+    y, a, cost, _ = fit_linear(C, W, Y0, A0, X, t, 0.0)
+    assert np.all(np.isfinite(y)) and np.all(np.isfinite(a))
+    _, _, cost_ref, _ = fit_linear_reference(C, W, Y0, A0, X, t, 0.0)
+    np.testing.assert_allclose(cost, cost_ref, rtol=1e-9)
+
+
+def _dense_normal_equations(C, W, Y0, A0, X, t, ridge, weights):
+    """The weighted normal equations built from dense features, for any sign of the weights."""
+    phi, _ = normalized_firing(C, W, X)
+    P, N, R = phi.shape
+    n = X.shape[1]
+    dx = X[None, :, None, :] - C[:, None, :, :]
+    F = np.concatenate([phi[..., None], phi[..., None] * dx], axis=-1).reshape(P, N, -1)
+    K = F.shape[-1]
+    lam = ridge * weights.sum() / K + 1e-12
+    G = np.einsum("pnk,n,pnj->pkj", F, weights, F) + lam * np.eye(K)
+    prior = np.concatenate([Y0[..., None], A0], axis=-1).reshape(P, K)
+    rhs = np.einsum("pnk,n->pk", F, weights * t) + lam * prior
+    theta = np.linalg.solve(G, rhs[..., None])[..., 0].reshape(P, R, n + 1)
+    return theta[..., 0], theta[..., 1:], G
+
+
+def test_linear_indefinite_gram_takes_the_least_squares_fallback():
+    """Negative row weights (no use case) make some Gram matrices indefinite: the Cholesky path
+    flags those chromosomes and solves them by least squares; the others stay on Cholesky."""
+    rng = np.random.default_rng(16)
+    C, W, Y0, A0, X, t = _linear_case(rng, P=6, R=3, n=2, N=50, width=(0.8, 1.6))
+    weights = np.ones(50)
+    weights[:2] = -8.0
+    y_ref, a_ref, G = _dense_normal_equations(C, W, Y0, A0, X, t, 0.1, weights)
+    indefinite = np.linalg.eigvalsh(G).min(axis=1) < 0
+    assert indefinite.any() and not indefinite.all(), "the case should mix both kinds"
+    y, a, _, _ = fit_linear(C, W, Y0, A0, X, t, 0.1, weights=weights)
+    np.testing.assert_allclose(y, y_ref, rtol=1e-8, atol=1e-8)
+    np.testing.assert_allclose(a, a_ref, rtol=1e-8, atol=1e-8)
+
+
+def test_linear_non_finite_inputs_give_nan_not_an_error():
+    rng = np.random.default_rng(17)
+    C, W, Y0, A0, X, t = _linear_case(rng, P=3, R=4, n=2, N=30)
+    X[5, 0] = np.nan
+    y, a, cost, _ = fit_linear(C, W, Y0, A0, X, t, 0.1)
+    assert np.isnan(cost).all()
+
+
+def test_linear_kernel_on_the_online_identifier():
+    """The default identifier's shapes (R 10, n 4, window 400) from its own initial population."""
+    from genfuzzy.identification import IdentifierConfig, initial_population
+
+    cfg = IdentifierConfig()
+    rng = np.random.default_rng(15)
+    X = rng.uniform(0, 1, (400, 4))
+    t = np.sin(4 * X[:, 0]) + X[:, 1] * X[:, 2] - X[:, 3]
+    genes = initial_population(cfg, X, t, rng)
+    c, w, y, a = cfg.decode(genes)
+    _assert_linear_close(
+        fit_linear(c, w, y, a, X, t, cfg.ridge), fit_linear_reference(c, w, y, a, X, t, cfg.ridge)
+    )
