@@ -11,6 +11,7 @@ from genfuzzy.genetic import (
     GAConfig,
     GAState,
     ask,
+    ask_reference,
     cost_to_weight,
     init_state,
     intermediate_crossover,
@@ -360,6 +361,41 @@ def test_ask_shape_purity_and_bounds():
     # the huge mutations push many genes to the bounds exactly
     assert np.any(children[:, 0] == 1.0) and np.any(children[:, 0] == -1.0)
     assert np.any(children[:, 1] == 0.0) and np.any(children[:, 3] == 0.3)
+
+
+@pytest.mark.parametrize("alpha_per", ["gene", "child", "generation"])
+@pytest.mark.parametrize(
+    "mutation", [("gene", 0.3), ("gene_sqrt", 0.3), ("child", 0.5), ("gene", 1.0), ("gene", 0.0)]
+)
+@pytest.mark.parametrize("distribution", ["gaussian", "uniform"])
+@pytest.mark.parametrize("selection", ["roulette", "tournament"])
+def test_compiled_ask_equals_numpy_operators_bit_for_bit(alpha_per, mutation, distribution, selection):
+    """The compiled crossover/mutation/clip pass draws and computes exactly what the NumPy
+    operators do: the same children and the same generator state afterwards."""
+    per, rate = mutation
+    config = GAConfig(
+        selection=selection,
+        alpha_per=alpha_per,
+        mutation_per=per,
+        mutation_rate=rate,
+        mutation_distribution=distribution,
+        mutation_scale=3.0,
+    )
+    lower = np.full(37, -0.9)
+    upper = np.full(37, 0.95)
+    lower[:5] = -np.inf
+    state = random_state(config, 37, seed=5, sigma=np.linspace(0.0, 0.5, 37), lower=-1.0, upper=1.0)
+    state = dataclasses.replace(state, lower=lower, upper=upper)
+    cost = state.cost.copy()
+    cost[[3, 9]] = [np.inf, np.nan]
+    state = reevaluate(state, cost)
+    for seed in range(3):
+        rng_a, rng_b = np.random.default_rng(seed), np.random.default_rng(seed)
+        fast = ask(state, config, rng_a)
+        slow = ask_reference(state, config, rng_b)
+        assert fast.shape == slow.shape == (config.children, 37)
+        np.testing.assert_array_equal(fast, slow)
+        assert rng_a.bit_generator.state == rng_b.bit_generator.state
 
 
 @pytest.mark.parametrize("selection", ["roulette", "tournament"])

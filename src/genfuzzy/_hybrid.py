@@ -249,6 +249,7 @@ LANES = 16
 
 
 if HAVE_NUMBA:
+    _U = numba.uint64  # unsigned offsets: no wraparound test on the index, the loops vectorize
 
     @numba.njit(cache=True)
     def _firing_lanes(C, W, XT, p0, pb, phi, tot):
@@ -294,89 +295,129 @@ if HAVE_NUMBA:
                     phi[q, r, s] *= tot[s]
         return unf
 
-    @numba.njit(cache=True)
-    def _assemble(Sb, Rb, E, qidx, prior, p0, pb, lam, G, rhs):
-        """Gram matrices (upper triangle) and right-hand sides of lanes q < pb, lane innermost."""
-        R, m, _ = E.shape
+    @numba.njit(cache=True, error_model="numpy")
+    def _assemble(Sb, Rb, E, qidx, Pb, lam, G, rhs):
+        """Gram matrices (upper triangle) and right-hand sides of all lanes, lane innermost.
+
+        Flat views with unsigned offsets, as in :func:`_cholesky_solve_lanes`.
+        """
+        R = _U(E.shape[0])
+        m = _U(E.shape[1])
+        L = _U(E.shape[2])
+        nq = _U(Sb.shape[1])
         K = R * m
-        k = 0
+        sb = Sb.reshape(Sb.size)
+        rb = Rb.reshape(Rb.size)
+        e = E.reshape(E.size)
+        pb = Pb.reshape(Pb.size)
+        g = G.reshape(G.size)
+        r = rhs.reshape(rhs.size)
+        k = _U(0)
         for a in range(R):
             for b in range(a, R):
+                ok = k * nq * L
                 for u in range(m):
-                    ju0 = qidx[u, 0]
+                    o_u0 = ok + _U(qidx[u, 0]) * L
+                    o_eu = (a * m + u) * L
                     row = a * m + u
-                    for v in range(u if a == b else 0, m):
-                        juv = qidx[u, v]
-                        j0v = qidx[0, v]
-                        col = b * m + v
-                        for q in range(pb):
-                            eu = E[a, u, q]
-                            ev = E[b, v, q]
-                            G[row, col, q] = (
-                                Sb[k, juv, q]
-                                - Sb[k, ju0, q] * ev
-                                - eu * Sb[k, j0v, q]
-                                + Sb[k, 0, q] * eu * ev
+                    for v in range(u if a == b else _U(0), m):
+                        o_uv = ok + _U(qidx[u, v]) * L
+                        o_0v = ok + _U(qidx[0, v]) * L
+                        o_ev = (b * m + v) * L
+                        o_g = (row * K + b * m + v) * L
+                        for q in range(L):
+                            eu = e[o_eu + q]
+                            ev = e[o_ev + q]
+                            g[o_g + q] = (
+                                sb[o_uv + q] - sb[o_u0 + q] * ev - eu * sb[o_0v + q] + sb[ok + q] * eu * ev
                             )
-                k += 1
+                k += _U(1)
+            o_a0 = a * m * L
             for u in range(m):
-                for q in range(pb):
-                    rhs[a * m + u, q] = (
-                        Rb[a, u, q] - E[a, u, q] * Rb[a, 0, q] + lam * prior[p0 + q, a * m + u]
-                    )
+                o = (a * m + u) * L
+                for q in range(L):
+                    r[o + q] = rb[o + q] - e[o + q] * rb[o_a0 + q] + lam * pb[o + q]
         for j in range(K):
-            for q in range(pb):
-                G[j, j, q] += lam
+            o = (j * K + j) * L
+            for q in range(L):
+                g[o + q] += lam
 
-    @numba.njit(cache=True)
-    def _cholesky_solve_lanes(G, rhs, pb, bad):
-        """Solve G x = rhs per lane by Cholesky G = U'U (upper, in place); x overwrites rhs.
+    @numba.njit(cache=True, error_model="numpy")
+    def _cholesky_solve_lanes(G, rhs, bad):
+        """Solve G x = rhs in every lane by Cholesky G = U'U (upper, in place); x overwrites rhs.
 
-        ``bad[q]`` is set where a pivot is not positive (or not finite); that lane's result is
-        then meaningless and the caller solves it again.
+        ``G`` (K, K, LANES) and ``rhs`` (K, LANES) are walked as flat vectors with unsigned
+        offsets (no negative-index wraparound, so the lane loops vectorize). ``bad[q]`` is set
+        where a pivot is not positive (or not finite); that lane's result is then meaningless and
+        the caller solves it again.
         """
-        K = G.shape[0]
-        inv = np.empty(pb)
-        for q in range(pb):
+        K = _U(G.shape[0])
+        L = _U(G.shape[2])
+        g = G.reshape(G.size)
+        r = rhs.reshape(rhs.size)
+        inv = np.empty(L)
+        row = np.empty(K * L)
+        for q in range(L):
             bad[q] = False
         for j in range(K):
-            for q in range(pb):
-                d = G[j, j, q]
-                if not (d > 0.0 and d < np.inf):
-                    bad[q] = True
-                    d = 1.0
-                inv[q] = 1.0 / np.sqrt(d)
-                G[j, j, q] = inv[q]  # the diagonal holds 1 / U[j, j]
-            for v in range(j + 1, K):
-                for q in range(pb):
-                    G[j, v, q] *= inv[q]
-            for i in range(j + 1, K):
+            dj = (j * K + j) * L
+            for q in range(L):
+                d = g[dj + q]
+                ok = d > 0.0 and d < np.inf
+                bad[q] |= not ok
+                inv[q] = 1.0 / np.sqrt(d if ok else 1.0)
+                g[dj + q] = inv[q]  # the diagonal holds 1 / U[j, j]
+            for v in range(j + _U(1), K):
+                o = (j * K + v) * L
+                for q in range(L):
+                    x = g[o + q] * inv[q]
+                    g[o + q] = x
+                    row[v * L + q] = x
+            for i in range(j + _U(1), K):
+                ui = i * L
                 for v in range(i, K):
-                    for q in range(pb):
-                        G[i, v, q] -= G[j, i, q] * G[j, v, q]
+                    o = (i * K + v) * L
+                    uv = v * L
+                    for q in range(L):
+                        g[o + q] -= row[ui + q] * row[uv + q]
         for j in range(K):  # U' y = rhs
-            for q in range(pb):
-                rhs[j, q] *= G[j, j, q]
-            for v in range(j + 1, K):
-                for q in range(pb):
-                    rhs[v, q] -= rhs[j, q] * G[j, v, q]
-        for j in range(K - 1, -1, -1):  # U x = y
-            for v in range(j + 1, K):
-                for q in range(pb):
-                    rhs[j, q] -= G[j, v, q] * rhs[v, q]
-            for q in range(pb):
-                rhs[j, q] *= G[j, j, q]
+            dj = (j * K + j) * L
+            oj = j * L
+            for q in range(L):
+                r[oj + q] *= g[dj + q]
+            for v in range(j + _U(1), K):
+                o = (j * K + v) * L
+                ov = v * L
+                for q in range(L):
+                    r[ov + q] -= r[oj + q] * g[o + q]
+        for jj in range(K):  # U x = y
+            j = K - _U(1) - jj
+            oj = j * L
+            for v in range(j + _U(1), K):
+                o = (j * K + v) * L
+                ov = v * L
+                for q in range(L):
+                    r[oj + q] -= g[o + q] * r[ov + q]
+            dj = (j * K + j) * L
+            for q in range(L):
+                r[oj + q] *= g[dj + q]
 
     @numba.njit(cache=True)
-    def _lstsq_lane(Sb, Rb, E, qidx, prior, p0, q, lam):
+    def _lstsq_lane(Sb, Rb, E, qidx, Pb, q, lam):
         """Lane q's system solved by least squares (the rare fallback of the Cholesky path)."""
         R, m, _ = E.shape
         K = R * m
-        G = np.empty((K, K, 1))
-        rhs = np.empty((K, 1))
-        _assemble(
-            Sb[:, :, q : q + 1], Rb[:, :, q : q + 1], E[:, :, q : q + 1], qidx, prior, p0 + q, 1, lam, G, rhs
-        )
+        one = np.zeros((Sb.shape[0], Sb.shape[1], LANES))
+        one_r = np.zeros((R, m, LANES))
+        one_e = np.zeros((R, m, LANES))
+        one_p = np.zeros((K, LANES))
+        one[:, :, 0] = Sb[:, :, q]
+        one_r[:, :, 0] = Rb[:, :, q]
+        one_e[:, :, 0] = E[:, :, q]
+        one_p[:, 0] = Pb[:, q]
+        G = np.empty((K, K, LANES))
+        rhs = np.empty((K, LANES))
+        _assemble(one, one_r, one_e, qidx, one_p, lam, G, rhs)
         A = np.empty((K, K))
         b = np.empty(K)
         for i in range(K):
@@ -389,30 +430,69 @@ if HAVE_NUMBA:
         return np.linalg.lstsq(A, b, rcond=-1.0)[0]
 
     @numba.njit(cache=True)
-    def _fit_linear_jit(C, W, XT, Q, ZT, qidx, xbar, prior, lam, t, wts, neff):
+    def _fit_linear_jit(C, W, X, t, wts, y0, a0, ridge):
         P, R, n = C.shape
-        N = XT.shape[1]
+        N = X.shape[0]
         m = n + 1
         K = R * m
         npairs = R * (R + 1) // 2
-        nq = Q.shape[1]
+        # Shared by all chromosomes: centered inputs z = [1, x - xbar], the weighted monomials
+        # w z_u z_v (u <= v, columns padded to a multiple of 8 for BLAS) and w t z.
+        neff = 0.0
+        for s in range(N):
+            neff += wts[s]
+        XT = np.empty((n, N))
+        xbar = np.zeros(n)
+        for s in range(N):
+            for i in range(n):
+                XT[i, s] = X[s, i]
+                xbar[i] += X[s, i]
+        for i in range(n):
+            xbar[i] /= N
+        Z = np.empty((N, m))
+        for s in range(N):
+            Z[s, 0] = 1.0
+            for i in range(n):
+                Z[s, 1 + i] = X[s, i] - xbar[i]
+        nq0 = m * (m + 1) // 2
+        nq = -(-nq0 // 8) * 8
+        qidx = np.empty((m, m), dtype=np.int64)
+        j = 0
+        for u in range(m):
+            for v in range(u, m):
+                qidx[u, v] = j
+                qidx[v, u] = j
+                j += 1
+        Q = np.zeros((N, nq))
+        ZT = np.empty((N, m))
+        for s in range(N):
+            for u in range(m):
+                for v in range(u, m):
+                    Q[s, qidx[u, v]] = Z[s, u] * Z[s, v] * wts[s]
+                ZT[s, u] = Z[s, u] * (wts[s] * t[s])
+        lam = ridge * neff / K + 1e-12
         theta = np.empty((P, K))
         cost = np.empty(P)
         unf = np.empty(P, dtype=np.int64)
-        L = min(LANES, P)
-        phi = np.empty((L, R, N))
+        phi = np.empty((LANES, R, N))
         tot = np.empty(N)
         A = np.empty((npairs, N))
-        Sb = np.empty((npairs, nq, L))
-        Rb = np.empty((R, m, L))
-        E = np.zeros((R, m, L))
-        G = np.empty((K, K, L))
-        rhs = np.empty((K, L))
-        bad = np.empty(L, dtype=np.bool_)
+        Sb = np.zeros((npairs, nq, LANES))  # lanes past the last chromosome stay 0: G = lam I
+        Rb = np.zeros((R, m, LANES))
+        E = np.zeros((R, m, LANES))
+        Pb = np.zeros((K, LANES))
+        G = np.empty((K, K, LANES))
+        rhs = np.empty((K, LANES))
+        bad = np.empty(LANES, dtype=np.bool_)
         pred = np.empty(N)
         acc = np.empty(N)
-        for p0 in range(0, P, L):
-            pb = min(L, P - p0)
+        for p0 in range(0, P, LANES):
+            pb = min(LANES, P - p0)
+            if pb < LANES:
+                Sb[:] = 0.0
+                Rb[:] = 0.0
+                E[:] = 0.0
+                Pb[:] = 0.0
             unf[p0 : p0 + pb] = _firing_lanes(C, W, XT, p0, pb, phi, tot)
             for q in range(pb):
                 k = 0
@@ -431,12 +511,16 @@ if HAVE_NUMBA:
                         Rb[a, u, q] = Rr[a, u]
                     for i in range(n):
                         E[a, 1 + i, q] = C[p0 + q, a, i] - xbar[i]
-            _assemble(Sb, Rb, E, qidx, prior, p0, pb, lam, G, rhs)
-            _cholesky_solve_lanes(G, rhs, pb, bad)
+                for a in range(R):
+                    Pb[a * m, q] = y0[p0 + q, a]
+                    for i in range(n):
+                        Pb[a * m + 1 + i, q] = a0[p0 + q, a, i]
+            _assemble(Sb, Rb, E, qidx, Pb, lam, G, rhs)
+            _cholesky_solve_lanes(G, rhs, bad)
             for q in range(pb):
                 p = p0 + q
                 if bad[q]:
-                    theta[p] = _lstsq_lane(Sb, Rb, E, qidx, prior, p0, q, lam)
+                    theta[p] = _lstsq_lane(Sb, Rb, E, qidx, Pb, q, lam)
                 else:
                     for j in range(K):
                         theta[p, j] = rhs[j, q]
@@ -458,7 +542,8 @@ if HAVE_NUMBA:
                     e = pred[s] - t[s]
                     sse += wts[s] * (e * e)
                 cost[p] = sse / neff
-        return theta, cost, unf
+        theta = theta.reshape(P, R, m)
+        return theta[:, :, 0].copy(), theta[:, :, 1:].copy(), cost, unf
 
 
 def fit_linear(centers, widths, prior_outputs, prior_slopes, X, t, ridge, weights=None):
@@ -480,35 +565,5 @@ def fit_linear(centers, widths, prior_outputs, prior_slopes, X, t, ridge, weight
     a0 = np.asarray(prior_slopes, dtype=np.float64)
     if not HAVE_NUMBA:
         return fit_linear_reference(C, W, y0, a0, X, t, ridge, weights)
-    P, R, n = C.shape
-    N = X.shape[0]
-    m = n + 1
-    K = R * m
-    if weights is None:
-        wts = np.ones(N)
-        neff = float(N)
-    else:
-        wts = np.ascontiguousarray(weights, dtype=np.float64)
-        neff = float(wts.sum())
-    XT = np.ascontiguousarray(X.T)
-    xbar = XT.mean(axis=1)
-    Z = np.empty((N, m))
-    Z[:, 0] = 1.0
-    np.subtract(X, xbar, out=Z[:, 1:])
-    iu, ju = np.triu_indices(m)
-    nq = iu.size
-    qidx = np.empty((m, m), dtype=np.int64)
-    qidx[iu, ju] = np.arange(nq)
-    qidx[ju, iu] = np.arange(nq)
-    Q = np.zeros((N, -(-nq // 8) * 8))  # columns padded to a multiple of 8 (faster BLAS)
-    np.multiply(Z[:, iu] * Z[:, ju], wts[:, None], out=Q[:, :nq])
-    ZT = Z * (wts * t)[:, None]
-    prior = np.empty((P, R, m))
-    prior[..., 0] = y0
-    prior[..., 1:] = a0
-    lam = ridge * neff / K + 1e-12
-    theta, cost, unfired = _fit_linear_jit(
-        C, W, XT, Q, ZT, qidx, xbar, prior.reshape(P, K), lam, t, wts, neff
-    )
-    theta = theta.reshape(P, R, m)
-    return theta[..., 0], theta[..., 1:], cost, unfired
+    wts = np.ones(X.shape[0]) if weights is None else np.ascontiguousarray(weights, dtype=np.float64)
+    return _fit_linear_jit(C, W, X, t, wts, np.ascontiguousarray(y0), np.ascontiguousarray(a0), float(ridge))

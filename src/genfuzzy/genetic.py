@@ -31,11 +31,17 @@ from typing import Any
 
 import numpy as np
 
+from ._kernels import HAVE_NUMBA  # one switch for every compiled path (GENFUZZY_DISABLE_JIT)
+
+if HAVE_NUMBA:
+    import numba
+
 __all__ = [
     "GAConfig",
     "GAState",
     "init_state",
     "ask",
+    "ask_reference",
     "tell",
     "reevaluate",
     "minimize",
@@ -569,7 +575,45 @@ def ask(state: GAState, config: GAConfig, rng: np.random.Generator) -> np.ndarra
     elite)`` selections from the whole population; a pair may repeat a parent, giving a clone
     before mutation). Then intermediate crossover, mutation with step ``mutation_scale * sigma``,
     and clipping into ``[lower, upper]``.
+
+    With numba the crossover, mutation and clipping run as one compiled pass over the children
+    (:func:`_breed_jit`); it draws the same random numbers in the same order and computes the
+    same floating-point operations as the NumPy operators (:func:`ask_reference`), so both give
+    the same children bit for bit.
     """
+    if not HAVE_NUMBA:
+        return ask_reference(state, config, rng)
+    n = config.children
+    n_genes = state.genes.shape[1]
+    parents = _select(state.cost, 2 * n, config, rng)
+    shape = {"gene": (n, n_genes), "child": (n, 1), "generation": (1, 1)}[config.alpha_per]
+    # rng.uniform(low, high) is low + (high - low) * rng.random(): the same draws, the same values.
+    u = rng.random(shape)
+    noise = _noise(config.mutation_distribution, rng)
+    if config.mutation_per == "child":
+        hits = np.flatnonzero(rng.random(n) < config.mutation_rate)
+        steps = noise((hits.size, n_genes))
+    else:
+        p = config.mutation_rate if config.mutation_per == "gene" else config.mutation_rate / np.sqrt(n_genes)
+        hits = _bernoulli_positions(n * n_genes, p, rng)
+        steps = noise(hits.size)[:, None]
+    return _breed_jit(
+        state.genes,
+        np.asarray(parents, dtype=np.int64),
+        u,
+        float(config.alpha_low),
+        float(config.alpha_high) - float(config.alpha_low),
+        config.mutation_scale * state.sigma,
+        np.asarray(hits, dtype=np.int64),
+        np.ascontiguousarray(steps, dtype=np.float64),
+        config.mutation_per == "child",
+        state.lower,
+        state.upper,
+    )
+
+
+def ask_reference(state: GAState, config: GAConfig, rng: np.random.Generator) -> np.ndarray:
+    """:func:`ask` with the NumPy operators only (the oracle of the compiled path, and its fallback)."""
     n = config.children
     parents = _select(state.cost, 2 * n, config, rng)
     p1 = state.genes[parents[:n]]
@@ -585,6 +629,55 @@ def ask(state: GAState, config: GAConfig, rng: np.random.Generator) -> np.ndarra
     )
     np.maximum(children, state.lower, out=children)  # np.clip is slower for small arrays
     return np.minimum(children, state.upper, out=children)
+
+
+if HAVE_NUMBA:
+
+    @numba.njit(cache=True)
+    def _breed_jit(genes, parents, u, low, span, sigma, hits, steps, per_child, lower, upper):
+        """Crossover ``p1 + alpha (p2 - p1)`` (as ``(p2 - p1) alpha + p1``), mutation, clipping.
+
+        ``u`` (n, G), (n, 1) or (1, 1) uniform draws, alpha = low + span u; ``hits`` are the
+        mutated flat positions (or rows, ``per_child``) with their noise ``steps`` (hits, 1) (or
+        (hits, G)), added as ``steps * sigma``. Clipping keeps NaN, like np.maximum/np.minimum.
+        """
+        n = parents.shape[0] // 2
+        G = genes.shape[1]
+        per_gene = u.shape[1] > 1
+        per_row = u.shape[0] > 1
+        out = np.empty((n, G))
+        for i in range(n):
+            g1 = genes[parents[i]]
+            g2 = genes[parents[n + i]]
+            ui = u[i if per_row else 0]
+            o = out[i]
+            if per_gene:
+                for j in range(G):
+                    o[j] = (g2[j] - g1[j]) * (low + span * ui[j]) + g1[j]
+            else:
+                a = low + span * ui[0]
+                for j in range(G):
+                    o[j] = (g2[j] - g1[j]) * a + g1[j]
+        if per_child:
+            for h in range(hits.shape[0]):
+                o = out[hits[h]]
+                for j in range(G):
+                    o[j] += steps[h, j] * sigma[j]
+        else:
+            for h in range(hits.shape[0]):
+                i = hits[h] // G
+                j = hits[h] - i * G
+                out[i, j] += steps[h, 0] * sigma[j]
+        for i in range(n):
+            o = out[i]
+            for j in range(G):
+                x = o[j]
+                if x < lower[j]:
+                    x = lower[j]
+                if x > upper[j]:
+                    x = upper[j]
+                o[j] = x
+        return out
 
 
 def _order(cost: np.ndarray) -> np.ndarray:
