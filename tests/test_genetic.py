@@ -368,13 +368,17 @@ def test_ask_shape_purity_and_bounds():
     "mutation", [("gene", 0.3), ("gene_sqrt", 0.3), ("child", 0.5), ("gene", 1.0), ("gene", 0.0)]
 )
 @pytest.mark.parametrize("distribution", ["gaussian", "uniform"])
-@pytest.mark.parametrize("selection", ["roulette", "tournament"])
+@pytest.mark.parametrize(
+    "selection",
+    [("roulette", "inverse"), ("roulette", "inverse_relative"), ("roulette", "rank"), ("tournament", "rank")],
+)
 def test_compiled_ask_equals_numpy_operators_bit_for_bit(alpha_per, mutation, distribution, selection):
     """The compiled crossover/mutation/clip pass draws and computes exactly what the NumPy
     operators do: the same children and the same generator state afterwards."""
     per, rate = mutation
     config = GAConfig(
-        selection=selection,
+        selection=selection[0],
+        weighting=selection[1],
         alpha_per=alpha_per,
         mutation_per=per,
         mutation_rate=rate,
@@ -388,6 +392,8 @@ def test_compiled_ask_equals_numpy_operators_bit_for_bit(alpha_per, mutation, di
     state = dataclasses.replace(state, lower=lower, upper=upper)
     cost = state.cost.copy()
     cost[[3, 9]] = [np.inf, np.nan]
+    cost[[4, 5, 11]] = cost[6]  # ties share their rank
+    cost[12] = 0.0
     state = reevaluate(state, cost)
     for seed in range(3):
         rng_a, rng_b = np.random.default_rng(seed), np.random.default_rng(seed)
@@ -576,3 +582,29 @@ def test_paper_preset_makes_progress_on_sphere_20d(seed):
     # (the default preset: at most 2.8e-4 at generation 200)
     _, history = run_benchmark(sphere, 20, GAConfig.paper(), seed, 300, 0.1)
     assert history[-1] < 0.05
+
+
+@pytest.mark.parametrize("weighting", ["inverse", "inverse_relative", "rank"])
+def test_compiled_roulette_weights_equal_cost_to_weight(weighting):
+    from genfuzzy import genetic
+
+    if not genetic.HAVE_NUMBA:
+        pytest.skip("numba disabled")
+    rng = np.random.default_rng(3)
+    for trial in range(30):
+        cost = rng.choice([0.0, 0.5, 1.0, 2.5], 17) if trial % 3 == 0 else rng.exponential(2.0, 17)
+        cost[rng.integers(0, 17, trial % 4)] = rng.choice([np.inf, np.nan, -np.inf])
+        if trial == 29:
+            cost[:] = np.nan
+        weight, negative = genetic._weights_jit(cost, genetic.WEIGHTINGS.index(weighting))
+        assert not negative
+        np.testing.assert_array_equal(weight, cost_to_weight(cost, weighting))
+
+
+def test_compiled_ask_rejects_negative_costs_like_cost_to_weight():
+    config = GAConfig(weighting="inverse")
+    state = random_state(config, 4)
+    cost = state.cost.copy()
+    cost[2] = -1.0
+    with pytest.raises(ValueError, match="needs costs >= 0"):
+        ask(reevaluate(state, cost), config, np.random.default_rng(0))

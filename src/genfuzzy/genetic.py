@@ -568,6 +568,76 @@ def _select(cost: np.ndarray, n: int, config: GAConfig, rng: np.random.Generator
     return tournament_select(cost, n, config.tournament_size, rng)
 
 
+def _select_fast(cost: np.ndarray, n: int, config: GAConfig, rng: np.random.Generator) -> np.ndarray:
+    """:func:`_select` with the roulette wheel compiled: the same weights, draw and indices."""
+    if config.selection != "roulette":
+        return tournament_select(cost, n, config.tournament_size, rng)
+    cost = np.asarray(cost, dtype=np.float64)
+    weight, negative = _weights_jit(cost, WEIGHTINGS.index(config.weighting))
+    if negative:  # the error of cost_to_weight
+        cost_to_weight(cost, config.weighting)
+    return _roulette_jit(weight, rng.random(n))
+
+
+if HAVE_NUMBA:
+
+    @numba.njit(cache=True)
+    def _weights_jit(cost, method):
+        """:func:`cost_to_weight` (method: index in WEIGHTINGS) and whether a finite cost is < 0."""
+        P = cost.shape[0]
+        weight = np.zeros(P)
+        finite = np.isfinite(cost)
+        F = 0
+        for p in range(P):
+            F += finite[p]
+        if F == 0:
+            return np.ones(P), False
+        c = np.empty(F)
+        k = 0
+        for p in range(P):
+            if finite[p]:
+                c[k] = cost[p]
+                k += 1
+        if method == 2:  # rank, ties share their average rank (as np.unique's groups)
+            srt = np.sort(c)
+            for p in range(P):
+                if finite[p]:
+                    first = np.searchsorted(srt, cost[p], side="left")
+                    count = np.searchsorted(srt, cost[p], side="right") - first
+                    weight[p] = F - (first + 0.5 * (count - 1))
+            return weight, False
+        if c.min() < 0:
+            return weight, True
+        if method == 0:  # inverse
+            for p in range(P):
+                if finite[p]:
+                    weight[p] = 1.0 / (1.0 + cost[p])
+            return weight, False
+        ref = np.inf  # inverse_relative: the smallest positive finite cost
+        for k in range(F):
+            if c[k] > 0 and c[k] < ref:
+                ref = c[k]
+        for p in range(P):
+            if finite[p]:
+                weight[p] = 1.0 if ref == np.inf else 1.0 / (1.0 + cost[p] / ref)
+        return weight, False
+
+    @numba.njit(cache=True)
+    def _roulette_jit(weight, u):
+        """:func:`roulette_select` of valid weights on the draws ``u``: searchsorted, right side."""
+        cum = np.cumsum(weight)
+        total = cum[-1]
+        last = 0
+        for p in range(weight.shape[0]):
+            if weight[p] != 0.0:
+                last = p
+        idx = np.searchsorted(cum, u * total, side="right")
+        for i in range(idx.shape[0]):
+            if idx[i] > last:
+                idx[i] = last
+        return idx
+
+
 def ask(state: GAState, config: GAConfig, rng: np.random.Generator) -> np.ndarray:
     """Children of the current population, shape (P - elite, G). Does not modify ``state``.
 
@@ -585,7 +655,7 @@ def ask(state: GAState, config: GAConfig, rng: np.random.Generator) -> np.ndarra
         return ask_reference(state, config, rng)
     n = config.children
     n_genes = state.genes.shape[1]
-    parents = _select(state.cost, 2 * n, config, rng)
+    parents = _select_fast(state.cost, 2 * n, config, rng)
     shape = {"gene": (n, n_genes), "child": (n, 1), "generation": (1, 1)}[config.alpha_per]
     # rng.uniform(low, high) is low + (high - low) * rng.random(): the same draws, the same values.
     u = rng.random(shape)
