@@ -49,6 +49,7 @@ def fallback_paths():
         paths += [
             ("jit", _kernels.evaluate_jit, _kernels.cost_jit),
             ("jit-parallel", None, _kernels.cost_jit_parallel),
+            ("jit-cached-layout", None, _kernels.cost_jit_cached),
         ]
     return paths
 
@@ -514,3 +515,19 @@ def test_save_rejects_metadata_that_is_not_json(tmp_path):
     system = FuzzySystem(np.zeros((1, 1)), np.ones((1, 1)), np.zeros(1), metadata={"f": object()})
     with pytest.raises(ValueError, match="metadata must be JSON-serializable"):
         system.save(tmp_path / "model.json")
+
+
+@pytest.mark.skipif(not _kernels.HAVE_NUMBA, reason="numba disabled")
+def test_cached_layout_is_reused_only_for_the_same_samples():
+    rng = np.random.default_rng(21)
+    c, w, y, x = random_population(rng, 3, 8, 4, 64)
+    t = rng.normal(size=64)
+    first = _kernels.block_layout(np.ascontiguousarray(x))
+    assert _kernels.block_layout(x.copy()) is first  # equal samples, another array: reused
+    x2 = x.copy()
+    x2[5, 2] = np.nextafter(x2[5, 2], np.inf)
+    assert _kernels.block_layout(x2) is not first
+    for xs in (x, x2, x):  # alternating windows: always the cost of its own samples
+        np.testing.assert_array_equal(
+            _kernels.cost_jit_cached(c, w, y, xs, t)[0], _kernels.cost_jit(c, w, y, xs, t)[0]
+        )

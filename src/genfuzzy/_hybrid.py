@@ -347,39 +347,69 @@ if HAVE_NUMBA:
         """Solve G x = rhs in every lane by Cholesky G = U'U (upper, in place); x overwrites rhs.
 
         ``G`` (K, K, LANES) and ``rhs`` (K, LANES) are walked as flat vectors with unsigned
-        offsets (no negative-index wraparound, so the lane loops vectorize). ``bad[q]`` is set
-        where a pivot is not positive (or not finite); that lane's result is then meaningless and
-        the caller solves it again.
+        offsets (no negative-index wraparound, so the lane loops vectorize). Right-looking, in
+        panels of four rows: a panel is factorized on its own, then the trailing matrix gets the
+        four rank-one updates in one pass. ``bad[q]`` is set where a pivot is not positive (or
+        not finite); that lane's result is then meaningless and the caller solves it again.
         """
         K = _U(G.shape[0])
         L = _U(G.shape[2])
         g = G.reshape(G.size)
         r = rhs.reshape(rhs.size)
+        B = _U(4)
         inv = np.empty(L)
-        row = np.empty(K * L)
+        panel = np.zeros((B, K * L))  # rows jb..jb+3 of U, zero where past K
+        a = np.empty((B, L))
         for q in range(L):
             bad[q] = False
-        for j in range(K):
-            dj = (j * K + j) * L
-            for q in range(L):
-                d = g[dj + q]
-                ok = d > 0.0 and d < np.inf
-                bad[q] |= not ok
-                inv[q] = 1.0 / np.sqrt(d if ok else 1.0)
-                g[dj + q] = inv[q]  # the diagonal holds 1 / U[j, j]
-            for v in range(j + _U(1), K):
-                o = (j * K + v) * L
+        for jb in range(_U(0), K, B):
+            je = min(jb + B, K)
+            for j in range(jb, je):
+                dj = (j * K + j) * L
                 for q in range(L):
-                    x = g[o + q] * inv[q]
-                    g[o + q] = x
-                    row[v * L + q] = x
-            for i in range(j + _U(1), K):
+                    d = g[dj + q]
+                    ok = d > 0.0 and d < np.inf
+                    bad[q] |= not ok
+                    inv[q] = 1.0 / np.sqrt(d if ok else 1.0)
+                    g[dj + q] = inv[q]  # the diagonal holds 1 / U[j, j]
+                pj = panel[j - jb]
+                for v in range(j + _U(1), K):
+                    o = (j * K + v) * L
+                    for q in range(L):
+                        x = g[o + q] * inv[q]
+                        g[o + q] = x
+                        pj[v * L + q] = x
+                for i in range(j + _U(1), je):
+                    ui = i * L
+                    for v in range(i, K):
+                        o = (i * K + v) * L
+                        uv = v * L
+                        for q in range(L):
+                            g[o + q] -= pj[ui + q] * pj[uv + q]
+            for k in range(je - jb, B):
+                panel[k, :] = 0.0
+            p0 = panel[0]
+            p1 = panel[1]
+            p2 = panel[2]
+            p3 = panel[3]
+            for i in range(je, K):
                 ui = i * L
+                for q in range(L):
+                    a[0, q] = p0[ui + q]
+                    a[1, q] = p1[ui + q]
+                    a[2, q] = p2[ui + q]
+                    a[3, q] = p3[ui + q]
+                a0 = a[0]
+                a1 = a[1]
+                a2 = a[2]
+                a3 = a[3]
                 for v in range(i, K):
                     o = (i * K + v) * L
                     uv = v * L
                     for q in range(L):
-                        g[o + q] -= row[ui + q] * row[uv + q]
+                        g[o + q] -= ((a0[q] * p0[uv + q] + a1[q] * p1[uv + q]) + a2[q] * p2[uv + q]) + a3[
+                            q
+                        ] * p3[uv + q]
         for j in range(K):  # U' y = rhs
             dj = (j * K + j) * L
             oj = j * L

@@ -69,6 +69,8 @@ __all__ = [
     "cost_numpy",
     "evaluate_numpy",
     "cost_jit",
+    "cost_jit_cached",
+    "block_layout",
     "cost_jit_parallel",
     "evaluate_jit",
 ]
@@ -538,6 +540,46 @@ def cost_jit(c, w, y, x, t):
     for p in range(P):
         cost[p], unfired[p] = _cost_one(c[p], w[p], y[p], x, t, rank, xb, lo, hi, work)
     return cost, unfired
+
+
+@_njit
+def _cost_layout(c, w, y, x, t, rank, xb, lo, hi):
+    """:func:`cost_jit` on a given sample layout (from :func:`block_layout`)."""
+    P, R, n = c.shape
+    work = _work(R, xb.shape[1], xb.shape[0], xb.shape[2])
+    cost = np.empty(P)
+    unfired = np.empty(P, np.int64)
+    for p in range(P):
+        cost[p], unfired[p] = _cost_one(c[p], w[p], y[p], x, t, rank, xb, lo, hi, work)
+    return cost, unfired
+
+
+_LAYOUT = None  # (samples, layout) of the last call: a GA evaluates many populations on one window
+
+
+def block_layout(x):
+    """The k-d sample layout (rank, xb, lo, hi) of ``x`` (N, n), float64 C-contiguous.
+
+    The layout of the last samples is kept and reused when ``x`` is the same bit for bit (every
+    generation of an offline run, both evaluations of an online generation). The arrays are never
+    written to, so sharing them is safe.
+    """
+    global _LAYOUT
+    last = _LAYOUT
+    if (
+        last is not None
+        and last[0].shape == x.shape
+        and np.array_equal(last[0].view(np.int64), x.view(np.int64))
+    ):
+        return last[1]
+    layout = _block_layout(x, _block_size(x.shape[0]), _input_padding(x.shape[1]))
+    _LAYOUT = (x.copy(), layout)
+    return layout
+
+
+def cost_jit_cached(c, w, y, x, t):
+    """:func:`cost_jit` with the sample layout from :func:`block_layout` (same results)."""
+    return _cost_layout(c, w, y, x, t, *block_layout(x))
 
 
 @_njit(parallel=True)

@@ -242,7 +242,7 @@ def population_cost(centers, widths, outputs, inputs, targets, *, parallel: bool
         return _kernels.cost_numpy(c, w, y, x, t)
     if parallel:
         return _kernels.cost_jit_parallel(c, w, y, x, t)
-    return _kernels.cost_jit(c, w, y, x, t)
+    return _kernels.cost_jit_cached(c, w, y, x, t)
 
 
 def evaluate_population_reference(centers, widths, outputs, inputs, *, return_unfired: bool = False):
