@@ -212,3 +212,20 @@ def test_linear_kernel_on_the_online_identifier():
     _assert_linear_close(
         fit_linear(c, w, y, a, X, t, cfg.ridge), fit_linear_reference(c, w, y, a, X, t, cfg.ridge)
     )
+
+
+@pytest.mark.parametrize("width", [(0.05, 0.3), (0.3, 1.5), (1e-6, 1e-5), (1e5, 1e6)])
+@pytest.mark.parametrize(
+    "shape", [dict(P=1, R=1, n=1, N=1), dict(P=3, R=7, n=4, N=90), dict(P=2, R=5, n=6, N=3)]
+)
+def test_compiled_linear_evaluation_equals_dense_reference(width, shape):
+    from genfuzzy.tsk import evaluate_linear, evaluate_linear_reference
+
+    rng = np.random.default_rng(18)
+    C, W, Y0, A0, X, _ = _linear_case(rng, width=width, **shape)
+    out, unfired = evaluate_linear(C, W, Y0, A0, X, return_unfired=True)
+    ref, ref_unfired = evaluate_linear_reference(C, W, Y0, A0, X, return_unfired=True)
+    np.testing.assert_allclose(out, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
+    assert np.array_equal(unfired, ref_unfired)
+    if width[1] < 1e-3:
+        assert unfired.any()

@@ -515,7 +515,11 @@ if HAVE_NUMBA:
         rhs = np.empty((K, LANES))
         bad = np.empty(LANES, dtype=np.bool_)
         pred = np.empty(N)
-        acc = np.empty(N)
+        Tp = np.empty((m, R))
+        ZcT = np.empty((n, N))  # x - xbar, input-major
+        for i in range(n):
+            for s in range(N):
+                ZcT[i, s] = Z[s, 1 + i]
         for p0 in range(0, P, LANES):
             pb = min(LANES, P - p0)
             if pb < LANES:
@@ -554,19 +558,21 @@ if HAVE_NUMBA:
                 else:
                     for j in range(K):
                         theta[p, j] = rhs[j, q]
-                for s in range(N):
-                    pred[s] = 0.0
+                # prediction sum_L phi_L (y_L + a_L . (x - c_L)) = z . (sum_L phi_L theta'_L), with
+                # theta'_L = (y_L - a_L . (c_L - xbar), a_L): one small BLAS product per chromosome
                 for a in range(R):
                     y = theta[p, a * m]
-                    for s in range(N):
-                        acc[s] = y
                     for i in range(n):
-                        ai = theta[p, a * m + 1 + i]
-                        ci = C[p, a, i]
-                        for s in range(N):
-                            acc[s] += ai * (XT[i, s] - ci)
+                        y -= theta[p, a * m + 1 + i] * E[a, 1 + i, q]
+                    Tp[0, a] = y
+                    for i in range(n):
+                        Tp[1 + i, a] = theta[p, a * m + 1 + i]
+                H = np.dot(Tp, phi[q])  # (m, N)
+                for s in range(N):
+                    pred[s] = H[0, s]
+                for i in range(n):
                     for s in range(N):
-                        pred[s] += phi[q, a, s] * acc[s]
+                        pred[s] += H[1 + i, s] * ZcT[i, s]
                 sse = 0.0
                 for s in range(N):
                     e = pred[s] - t[s]

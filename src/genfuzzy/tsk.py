@@ -14,10 +14,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._hybrid import normalized_firing
+from ._hybrid import HAVE_NUMBA, normalized_firing
 from .fuzzy import FuzzySystem, decode, encode, n_genes
 
-__all__ = ["LinearFuzzySystem", "evaluate_linear", "encode_linear", "decode_linear", "n_genes_linear"]
+if HAVE_NUMBA:
+    import numba
+
+__all__ = [
+    "LinearFuzzySystem",
+    "evaluate_linear",
+    "evaluate_linear_reference",
+    "encode_linear",
+    "decode_linear",
+    "n_genes_linear",
+]
 
 
 def n_genes_linear(n_rules: int, n_inputs: int) -> int:
@@ -48,8 +58,22 @@ def decode_linear(genes, n_rules: int, n_inputs: int):
 def evaluate_linear(centers, widths, outputs, slopes, inputs, *, return_unfired: bool = False):
     """Outputs (P, N) of P first-order systems on normalized inputs (N, n).
 
-    centers, widths, slopes (P, R, n); outputs (P, R).
+    centers, widths, slopes (P, R, n); outputs (P, R). Compiled when numba is present
+    (:func:`_evaluate_linear_jit`, equal to :func:`evaluate_linear_reference` to rounding).
     """
+    c = np.ascontiguousarray(centers, dtype=np.float64)
+    w = np.ascontiguousarray(widths, dtype=np.float64)
+    y = np.ascontiguousarray(outputs, dtype=np.float64)
+    a = np.ascontiguousarray(slopes, dtype=np.float64)
+    x = np.ascontiguousarray(inputs, dtype=np.float64)
+    if not HAVE_NUMBA:
+        return evaluate_linear_reference(c, w, y, a, x, return_unfired=return_unfired)
+    out, unfired = _evaluate_linear_jit(c, w, y, a, x)
+    return (out, unfired) if return_unfired else out
+
+
+def evaluate_linear_reference(centers, widths, outputs, slopes, inputs, *, return_unfired: bool = False):
+    """:func:`evaluate_linear` by dense NumPy broadcasting (the oracle, and the path without numba)."""
     c = np.asarray(centers, dtype=np.float64)
     a = np.asarray(slopes, dtype=np.float64)
     y = np.asarray(outputs, dtype=np.float64)
@@ -58,6 +82,52 @@ def evaluate_linear(centers, widths, outputs, slopes, inputs, *, return_unfired:
     rule_out = y[:, None, :] + np.einsum("prj,psrj->psr", a, x[None, :, None, :] - c[:, None, :, :])
     out = np.einsum("psr,psr->ps", phi, rule_out)
     return (out, unfired) if return_unfired else out
+
+
+if HAVE_NUMBA:
+
+    @numba.njit(cache=True)
+    def _evaluate_linear_jit(c, w, y, a, x):
+        """Outputs (P, N) and unfired mask (P, N): firing, nearest-rule fallback, rule outputs."""
+        P, R, n = c.shape
+        N = x.shape[0]
+        out = np.empty((P, N))
+        unfired = np.zeros((P, N), dtype=np.bool_)
+        fire = np.empty(R)
+        for p in range(P):
+            for s in range(N):
+                total = 0.0
+                for r in range(R):
+                    f = 1.0
+                    for i in range(n):
+                        f *= max(1.0 - abs(x[s, i] - c[p, r, i]) * (2.0 / w[p, r, i]), 0.0)
+                    fire[r] = f
+                    total += f
+                if total == 0.0:
+                    unfired[p, s] = True
+                    best = 0
+                    best_d = np.inf
+                    for r in range(R):
+                        dmax = 0.0
+                        for i in range(n):
+                            d = abs(x[s, i] - c[p, r, i]) * (2.0 / w[p, r, i])
+                            if d > dmax:
+                                dmax = d
+                        if dmax < best_d:
+                            best_d = dmax
+                            best = r
+                        fire[r] = 0.0
+                    fire[best] = 1.0
+                    total = 1.0
+                acc = 0.0
+                for r in range(R):
+                    if fire[r] != 0.0:
+                        v = y[p, r]
+                        for i in range(n):
+                            v += a[p, r, i] * (x[s, i] - c[p, r, i])
+                        acc += (fire[r] / total) * v
+                out[p, s] = acc
+        return out, unfired
 
 
 @dataclass(frozen=True, eq=False, repr=False)
