@@ -138,3 +138,29 @@ def test_hybrid_beats_pure_ga_on_the_same_budget():
     ga = identify(X, t, replace(base, mode="ga"), 1, 20, snapshot_at=())
     hy = identify(X, t, replace(base, mode="hybrid"), 1, 20, snapshot_at=())
     assert hy.best_cost[-1] < 0.5 * ga.best_cost[-1]
+
+
+@pytest.mark.parametrize(
+    "spec",
+    [
+        PAPER_REGRESSOR,
+        DEFAULT_REGRESSOR,
+        RegressorSpec((0, 1, 2), (2, 5), "lags", wrap=True),
+        RegressorSpec((0, 1, 2, 3, 4), (3,), "differences", wrap=False),
+    ],
+)
+def test_scalar_regressor_row_equals_the_array_path_bit_for_bit(spec):
+    """One index (the online loop's calls) takes a Python-float path; it must equal the rows of
+    the vectorized path exactly, including angles at the wrap boundary and negative indices."""
+    rng = np.random.default_rng(4)
+    y = np.cumsum(rng.normal(0, 0.7, 300))
+    y[[40, 41, 42]] = [np.pi, -np.pi, 3 * np.pi]
+    u = rng.normal(0, 3, 300)
+    for dt in (0.05, np.float64(0.01)):
+        for k in [spec.max_lag, 40, 41, 42, 43, 299, -1, *rng.integers(spec.max_lag, 300, 50)]:
+            one = regressor_rows(y, u, k, spec, dt)
+            ref = regressor_rows(y, u, np.array([k]), spec, dt)[0]
+            assert one.shape == (spec.n_inputs,) and one.dtype == np.float64
+            np.testing.assert_array_equal(one, ref)
+    with pytest.raises(IndexError):
+        regressor_rows(y, u, 300, spec, 0.05)
