@@ -244,8 +244,10 @@ def fit_linear_reference(centers, widths, prior_outputs, prior_slopes, X, t, rid
 # rounding) is solved again by least squares. The residual is computed from the features, not
 # expanded, so small costs keep their relative accuracy.
 
-#: Chromosomes factorized together, the vectorized index of the batched Cholesky.
-LANES = 16
+#: Most chromosomes factorized together (the vectorized index of the batched Cholesky); the
+#: population is cut into equal blocks of at most LANES, rounded up to a multiple of 4
+#: (40 -> 2 x 20, 10 -> 1 x 12).
+LANES = 24
 
 
 if HAVE_NUMBA:
@@ -346,7 +348,7 @@ if HAVE_NUMBA:
     def _cholesky_solve_lanes(G, rhs, bad):
         """Solve G x = rhs in every lane by Cholesky G = U'U (upper, in place); x overwrites rhs.
 
-        ``G`` (K, K, LANES) and ``rhs`` (K, LANES) are walked as flat vectors with unsigned
+        ``G`` (K, K, L) and ``rhs`` (K, L) are walked as flat vectors with unsigned
         offsets (no negative-index wraparound, so the lane loops vectorize). Right-looking, in
         panels of four rows: a panel is factorized on its own, then the trailing matrix gets the
         four rank-one updates in one pass. ``bad[q]`` is set where a pivot is not positive (or
@@ -437,16 +439,17 @@ if HAVE_NUMBA:
         """Lane q's system solved by least squares (the rare fallback of the Cholesky path)."""
         R, m, _ = E.shape
         K = R * m
-        one = np.zeros((Sb.shape[0], Sb.shape[1], LANES))
-        one_r = np.zeros((R, m, LANES))
-        one_e = np.zeros((R, m, LANES))
-        one_p = np.zeros((K, LANES))
+        L = E.shape[2]
+        one = np.zeros((Sb.shape[0], Sb.shape[1], L))
+        one_r = np.zeros((R, m, L))
+        one_e = np.zeros((R, m, L))
+        one_p = np.zeros((K, L))
         one[:, :, 0] = Sb[:, :, q]
         one_r[:, :, 0] = Rb[:, :, q]
         one_e[:, :, 0] = E[:, :, q]
         one_p[:, 0] = Pb[:, q]
-        G = np.empty((K, K, LANES))
-        rhs = np.empty((K, LANES))
+        G = np.empty((K, K, L))
+        rhs = np.empty((K, L))
         _assemble(one, one_r, one_e, qidx, one_p, lam, G, rhs)
         A = np.empty((K, K))
         b = np.empty(K)
@@ -504,25 +507,29 @@ if HAVE_NUMBA:
         theta = np.empty((P, K))
         cost = np.empty(P)
         unf = np.empty(P, dtype=np.int64)
-        phi = np.empty((LANES, R, N))
+        n_blocks = -(-P // LANES)
+        L = -(-P // n_blocks)
+        L = -(-L // 4) * 4  # whole 256-bit vectors; the padding lanes solve lam I x = 0
+        L = max(1, min(L, 4_000_000 // (K * K)))  # G below 32 MB however many unknowns
+        phi = np.empty((L, R, N))
         tot = np.empty(N)
         A = np.empty((npairs, N))
-        Sb = np.zeros((npairs, nq, LANES))  # lanes past the last chromosome stay 0: G = lam I
-        Rb = np.zeros((R, m, LANES))
-        E = np.zeros((R, m, LANES))
-        Pb = np.zeros((K, LANES))
-        G = np.empty((K, K, LANES))
-        rhs = np.empty((K, LANES))
-        bad = np.empty(LANES, dtype=np.bool_)
+        Sb = np.zeros((npairs, nq, L))  # lanes past the last chromosome stay 0: G = lam I
+        Rb = np.zeros((R, m, L))
+        E = np.zeros((R, m, L))
+        Pb = np.zeros((K, L))
+        G = np.empty((K, K, L))
+        rhs = np.empty((K, L))
+        bad = np.empty(L, dtype=np.bool_)
         pred = np.empty(N)
         Tp = np.empty((m, R))
         ZcT = np.empty((n, N))  # x - xbar, input-major
         for i in range(n):
             for s in range(N):
                 ZcT[i, s] = Z[s, 1 + i]
-        for p0 in range(0, P, LANES):
-            pb = min(LANES, P - p0)
-            if pb < LANES:
+        for p0 in range(0, P, L):
+            pb = min(L, P - p0)
+            if pb < L:
                 Sb[:] = 0.0
                 Rb[:] = 0.0
                 E[:] = 0.0
