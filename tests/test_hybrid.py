@@ -176,6 +176,7 @@ def _dense_normal_equations(C, W, Y0, A0, X, t, ridge, weights):
     return theta[..., 0], theta[..., 1:], G
 
 
+@pytest.mark.skipif(not HAVE_NUMBA, reason="the fallback of the compiled Cholesky path")
 def test_linear_indefinite_gram_takes_the_least_squares_fallback():
     """Negative row weights (no use case) make some Gram matrices indefinite: the Cholesky path
     flags those chromosomes and solves them by least squares; the others stay on Cholesky."""
