@@ -540,14 +540,20 @@ class Identifier:
         state = self.state
         children = ask(state, cfg.ga, rng)
         if moved:
+            # survivors and children in one evaluation (each chromosome's cost is independent)
             elite = np.argsort(state.cost, kind="stable")[: cfg.ga.elite]
-            cost_e, genes_e, _ = evaluate_genes(state.genes[elite], Xn, t, cfg, weights, prior)
+            n_e = elite.size
+            cost_b, genes_b, _ = evaluate_genes(
+                np.concatenate([state.genes[elite], children]), Xn, t, cfg, weights, prior
+            )
             cost = np.full(state.cost.shape, np.inf)
-            cost[elite] = cost_e
+            cost[elite] = cost_b[:n_e]
             genes = state.genes.copy()
-            genes[elite] = genes_e
+            genes[elite] = genes_b[:n_e]
             state = reevaluate(replace(state, genes=genes), cost)
-        cost_c, children, _ = evaluate_genes(children, Xn, t, cfg, weights, prior)
+            cost_c, children = cost_b[n_e:], genes_b[n_e:]
+        else:
+            cost_c, children, _ = evaluate_genes(children, Xn, t, cfg, weights, prior)
         self.state = tell(state, children, cost_c, cfg.ga)
         return 0
 
