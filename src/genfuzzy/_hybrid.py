@@ -254,28 +254,59 @@ if HAVE_NUMBA:
     _U = numba.uint64  # unsigned offsets: no wraparound test on the index, the loops vectorize
 
     @numba.njit(cache=True)
-    def _firing_lanes(C, W, XT, p0, pb, phi, tot):
-        """phi[q] (R, N): normalized firing of chromosome p0 + q (q < pb); returns unfired counts."""
+    def _firing_lanes(C, W, XT, XP, p0, pb, phi, tot):
+        """phi[q] (R, N): normalized firing of chromosome p0 + q (q < pb); returns unfired counts.
+
+        ``XP`` is ``XT`` (n, N) padded with zero rows to a multiple of four inputs; the padded
+        inputs get c = 0, h = 0, so their membership is exactly 1. Four inputs per pass over the
+        samples (the product in input order, as the reference), the firing sum in the same pass.
+        """
         _, R, n = C.shape
         N = XT.shape[1]
+        n4 = XP.shape[0]
         unf = np.zeros(pb, dtype=np.int64)
+        cs = np.zeros(n4)
+        hs = np.zeros(n4)
         for q in range(pb):
             p = p0 + q
-            for r in range(R):
-                c = C[p, r, 0]
-                h = 2.0 / W[p, r, 0]
-                for s in range(N):
-                    phi[q, r, s] = max(1.0 - abs(XT[0, s] - c) * h, 0.0)
-                for i in range(1, n):
-                    c = C[p, r, i]
-                    h = 2.0 / W[p, r, i]
-                    for s in range(N):
-                        phi[q, r, s] *= max(1.0 - abs(XT[i, s] - c) * h, 0.0)
             for s in range(N):
-                tot[s] = phi[q, 0, s]
-            for r in range(1, R):
-                for s in range(N):
-                    tot[s] += phi[q, r, s]
+                tot[s] = 0.0
+            for r in range(R):
+                for i in range(n):
+                    cs[i] = C[p, r, i]
+                    hs[i] = 2.0 / W[p, r, i]
+                c0, c1, c2, c3 = cs[0], cs[1], cs[2], cs[3]
+                h0, h1, h2, h3 = hs[0], hs[1], hs[2], hs[3]
+                x0, x1, x2, x3 = XP[0], XP[1], XP[2], XP[3]
+                f = phi[q, r]
+                if n4 == 4:
+                    for s in range(N):
+                        v = (
+                            (max(1.0 - abs(x0[s] - c0) * h0, 0.0) * max(1.0 - abs(x1[s] - c1) * h1, 0.0))
+                            * max(1.0 - abs(x2[s] - c2) * h2, 0.0)
+                        ) * max(1.0 - abs(x3[s] - c3) * h3, 0.0)
+                        f[s] = v
+                        tot[s] += v
+                else:
+                    for s in range(N):
+                        f[s] = (
+                            (max(1.0 - abs(x0[s] - c0) * h0, 0.0) * max(1.0 - abs(x1[s] - c1) * h1, 0.0))
+                            * max(1.0 - abs(x2[s] - c2) * h2, 0.0)
+                        ) * max(1.0 - abs(x3[s] - c3) * h3, 0.0)
+                    for i0 in range(4, n4, 4):
+                        c0, c1, c2, c3 = cs[i0], cs[i0 + 1], cs[i0 + 2], cs[i0 + 3]
+                        h0, h1, h2, h3 = hs[i0], hs[i0 + 1], hs[i0 + 2], hs[i0 + 3]
+                        x0, x1, x2, x3 = XP[i0], XP[i0 + 1], XP[i0 + 2], XP[i0 + 3]
+                        for s in range(N):
+                            f[s] = (
+                                (
+                                    (f[s] * max(1.0 - abs(x0[s] - c0) * h0, 0.0))
+                                    * max(1.0 - abs(x1[s] - c1) * h1, 0.0)
+                                )
+                                * max(1.0 - abs(x2[s] - c2) * h2, 0.0)
+                            ) * max(1.0 - abs(x3[s] - c3) * h3, 0.0)
+                    for s in range(N):
+                        tot[s] += f[s]
             for s in range(N):
                 if tot[s] == 0.0:  # no rule fires: all the weight on the nearest rule
                     unf[q] += 1
@@ -293,8 +324,9 @@ if HAVE_NUMBA:
                     phi[q, best, s] = 1.0
                 tot[s] = 1.0 / tot[s] if tot[s] != 0.0 else 1.0
             for r in range(R):
+                f = phi[q, r]
                 for s in range(N):
-                    phi[q, r, s] *= tot[s]
+                    f[s] *= tot[s]
         return unf
 
     @numba.njit(cache=True, error_model="numpy")
@@ -523,6 +555,8 @@ if HAVE_NUMBA:
         bad = np.empty(L, dtype=np.bool_)
         pred = np.empty(N)
         Tp = np.empty((m, R))
+        XP = np.zeros((-(-n // 4) * 4, N))  # inputs padded to a multiple of four
+        XP[:n] = XT
         ZcT = np.empty((n, N))  # x - xbar, input-major
         for i in range(n):
             for s in range(N):
@@ -534,7 +568,7 @@ if HAVE_NUMBA:
                 Rb[:] = 0.0
                 E[:] = 0.0
                 Pb[:] = 0.0
-            unf[p0 : p0 + pb] = _firing_lanes(C, W, XT, p0, pb, phi, tot)
+            unf[p0 : p0 + pb] = _firing_lanes(C, W, XT, XP, p0, pb, phi, tot)
             for q in range(pb):
                 k = 0
                 for a in range(R):
