@@ -10,6 +10,10 @@ The compiled kernel exploits that few rules fire for a sample: it stores each sa
 firings and accumulates the Gram matrix from them only (cost N k^2 instead of N R^2 for k rules
 firing). :func:`fit_outputs_reference` is the dense NumPy version beside it, the test oracle and
 the fallback without numba.
+
+First-order consequents (:func:`fit_linear`, features ``phi_L [1, x - c_L]``) are solved from rule
+pair products against shared monomials of the inputs and a batched Cholesky factorization (see
+the comment above its kernel); :func:`fit_linear_reference` is their dense oracle.
 """
 
 from __future__ import annotations
@@ -236,13 +240,26 @@ def fit_linear_reference(centers, widths, prior_outputs, prior_slopes, X, t, rid
 #
 # S needs only the R (R + 1) / 2 products phi_L phi_M against the (n + 1)(n + 2) / 2 monomials
 # w_s z_sa z_sb, which are the same for every chromosome: one small matrix product per chromosome
-# (BLAS, in cache) instead of the dense K x K Gram of K = R (n + 1) features (2.3 times fewer
-# multiply-adds for n = 4, and no (P, N, K) feature array). The assembly, the Cholesky
-# factorization and the triangular solves then run on blocks of LANES chromosomes with the
-# chromosome as the innermost (vectorized) index, which small K x K systems otherwise waste.
-# A chromosome whose factorization meets a pivot that is not positive (a Gram matrix singular to
-# rounding) is solved again by least squares. The residual is computed from the features, not
-# expanded, so small costs keep their relative accuracy.
+# (BLAS, its operands in cache) instead of the dense K x K Gram of K = R (n + 1) features (for
+# R = 10, n = 4: 55 x 16 x N multiply-adds against 50 x 50 x N, and no (P, N, K) feature array).
+# The assembly, the Cholesky factorization (right-looking, panels of four rows) and the
+# triangular solves then run on blocks of chromosomes with the chromosome as the innermost,
+# vectorized index, which small K x K systems otherwise waste on loop overhead. A chromosome
+# whose factorization meets a pivot that is not positive (a Gram matrix singular to rounding) is
+# solved again by least squares. The prediction for the cost is z . (sum_L phi_L theta'_L) with
+# theta'_L the consequent in z coordinates, not the expanded quadratic form, so small costs keep
+# their relative accuracy. Centering on xbar keeps the cancellation in T_L S T_M' small.
+#
+# Measured (CPU ms of one call, P = 40 children of the online identifier, R = 10, n = 4,
+# N = 400, on the shared 2-core Xeon while other jobs ran; ratios are what carries over):
+#   dense features, batched BLAS Gram, batched np.linalg.solve (the previous version)  4.4
+#   pairs x monomials as one (P * 55, N) x (N, 16) product: bound by memory traffic    3.3
+#   the same product per chromosome, in cache; scalar Cholesky per chromosome          2.5
+#   batched Cholesky, lane loops of constant trip count (not vectorized: the
+#   compiler cannot rule out aliasing after unrolling)                                 2.0
+#   runtime lane count and unsigned offsets (vectorized), panels of four, BLAS
+#   residual, four inputs per firing pass                                              1.4
+# Of the last, the 40 small BLAS products are about 45 %: the floor of this formulation.
 
 #: Most chromosomes factorized together (the vectorized index of the batched Cholesky); the
 #: population is cut into equal blocks of at most LANES, rounded up to a multiple of 4
