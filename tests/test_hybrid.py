@@ -177,9 +177,9 @@ def _dense_normal_equations(C, W, Y0, A0, X, t, ridge, weights):
 
 
 @pytest.mark.skipif(not HAVE_NUMBA, reason="the fallback of the compiled Cholesky path")
-def test_linear_indefinite_gram_takes_the_least_squares_fallback():
+def test_linear_indefinite_gram_takes_the_lu_fallback():
     """Negative row weights (no use case) make some Gram matrices indefinite: the Cholesky path
-    flags those chromosomes and solves them by least squares; the others stay on Cholesky."""
+    flags those chromosomes and solves them by LU; the others stay on Cholesky."""
     rng = np.random.default_rng(16)
     C, W, Y0, A0, X, t = _linear_case(rng, P=6, R=3, n=2, N=50, width=(0.8, 1.6))
     weights = np.ones(50)

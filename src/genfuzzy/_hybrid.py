@@ -246,7 +246,7 @@ def fit_linear_reference(centers, widths, prior_outputs, prior_slopes, X, t, rid
 # triangular solves then run on blocks of chromosomes with the chromosome as the innermost,
 # vectorized index, which small K x K systems otherwise waste on loop overhead. A chromosome
 # whose factorization meets a pivot that is not positive (a Gram matrix singular to rounding) is
-# solved again by least squares. The prediction for the cost is z . (sum_L phi_L theta'_L) with
+# solved again by LU with partial pivoting. The prediction for the cost is z . (sum_L phi_L theta'_L) with
 # theta'_L the consequent in z coordinates, not the expanded quadratic form, so small costs keep
 # their relative accuracy. Centering on xbar keeps the cancellation in T_L S T_M' small.
 #
@@ -438,7 +438,8 @@ if HAVE_NUMBA:
                         for q in range(L):
                             g[o + q] -= pj[ui + q] * pj[uv + q]
             for k in range(je - jb, B):
-                panel[k, :] = 0.0
+                for v in range(K * L):
+                    panel[k, v] = 0.0
             p0 = panel[0]
             p1 = panel[1]
             p2 = panel[2]
@@ -484,32 +485,68 @@ if HAVE_NUMBA:
                 r[oj + q] *= g[dj + q]
 
     @numba.njit(cache=True)
-    def _lstsq_lane(Sb, Rb, E, qidx, Pb, q, lam):
-        """Lane q's system solved by least squares (the rare fallback of the Cholesky path)."""
-        R, m, _ = E.shape
+    def _lu_lane(Sb, Rb, E, qidx, Pb, q, lam):
+        """Lane q's system solved by LU with partial pivoting (the rare fallback of the Cholesky
+        path; plain loops, which compile in a fraction of the time of numba's LAPACK bindings).
+        NaN where the system is not finite or exactly singular."""
+        R, m, L = E.shape
+        npairs, nq, _ = Sb.shape
         K = R * m
-        L = E.shape[2]
-        one = np.zeros((Sb.shape[0], Sb.shape[1], L))
+        one = np.zeros((npairs, nq, L))
         one_r = np.zeros((R, m, L))
         one_e = np.zeros((R, m, L))
         one_p = np.zeros((K, L))
-        one[:, :, 0] = Sb[:, :, q]
-        one_r[:, :, 0] = Rb[:, :, q]
-        one_e[:, :, 0] = E[:, :, q]
-        one_p[:, 0] = Pb[:, q]
+        for k in range(npairs):
+            for j in range(nq):
+                one[k, j, 0] = Sb[k, j, q]
+        for a in range(R):
+            for u in range(m):
+                one_r[a, u, 0] = Rb[a, u, q]
+                one_e[a, u, 0] = E[a, u, q]
+        for k in range(K):
+            one_p[k, 0] = Pb[k, q]
         G = np.empty((K, K, L))
         rhs = np.empty((K, L))
         _assemble(one, one_r, one_e, qidx, one_p, lam, G, rhs)
         A = np.empty((K, K))
         b = np.empty(K)
+        x = np.empty(K)
+        finite = True
         for i in range(K):
             b[i] = rhs[i, 0]
+            finite &= np.isfinite(b[i])
             for j in range(i, K):
                 A[i, j] = G[i, j, 0]
                 A[j, i] = G[i, j, 0]
-        if not (np.all(np.isfinite(A)) and np.all(np.isfinite(b))):
-            return np.full(K, np.nan)
-        return np.linalg.lstsq(A, b, rcond=-1.0)[0]
+                finite &= np.isfinite(G[i, j, 0])
+        for j in range(K):
+            piv = j
+            for i in range(j + 1, K):
+                if abs(A[i, j]) > abs(A[piv, j]):
+                    piv = i
+            if not finite or A[piv, j] == 0.0:
+                for v in range(K):
+                    x[v] = np.nan
+                return x
+            if piv != j:
+                for v in range(K):
+                    tmp = A[j, v]
+                    A[j, v] = A[piv, v]
+                    A[piv, v] = tmp
+                tmp = b[j]
+                b[j] = b[piv]
+                b[piv] = tmp
+            for i in range(j + 1, K):
+                f = A[i, j] / A[j, j]
+                for v in range(j + 1, K):
+                    A[i, v] -= f * A[j, v]
+                b[i] -= f * b[j]
+        for j in range(K - 1, -1, -1):
+            acc = b[j]
+            for v in range(j + 1, K):
+                acc -= A[j, v] * x[v]
+            x[j] = acc / A[j, j]
+        return x
 
     @numba.njit(cache=True)
     def _fit_linear_jit(C, W, X, t, wts, y0, a0, ridge):
@@ -573,7 +610,9 @@ if HAVE_NUMBA:
         pred = np.empty(N)
         Tp = np.empty((m, R))
         XP = np.zeros((-(-n // 4) * 4, N))  # inputs padded to a multiple of four
-        XP[:n] = XT
+        for i in range(n):
+            for s in range(N):
+                XP[i, s] = XT[i, s]
         ZcT = np.empty((n, N))  # x - xbar, input-major
         for i in range(n):
             for s in range(N):
@@ -581,11 +620,13 @@ if HAVE_NUMBA:
         for p0 in range(0, P, L):
             pb = min(L, P - p0)
             if pb < L:
-                Sb[:] = 0.0
-                Rb[:] = 0.0
-                E[:] = 0.0
-                Pb[:] = 0.0
-            unf[p0 : p0 + pb] = _firing_lanes(C, W, XT, XP, p0, pb, phi, tot)
+                Sb.fill(0.0)
+                Rb.fill(0.0)
+                E.fill(0.0)
+                Pb.fill(0.0)
+            unf_b = _firing_lanes(C, W, XT, XP, p0, pb, phi, tot)
+            for q in range(pb):
+                unf[p0 + q] = unf_b[q]
             for q in range(pb):
                 k = 0
                 for a in range(R):
@@ -612,7 +653,7 @@ if HAVE_NUMBA:
             for q in range(pb):
                 p = p0 + q
                 if bad[q]:
-                    theta[p] = _lstsq_lane(Sb, Rb, E, qidx, Pb, q, lam)
+                    theta[p] = _lu_lane(Sb, Rb, E, qidx, Pb, q, lam)
                 else:
                     for j in range(K):
                         theta[p, j] = rhs[j, q]
@@ -636,8 +677,14 @@ if HAVE_NUMBA:
                     e = pred[s] - t[s]
                     sse += wts[s] * (e * e)
                 cost[p] = sse / neff
-        theta = theta.reshape(P, R, m)
-        return theta[:, :, 0].copy(), theta[:, :, 1:].copy(), cost, unf
+        y_out = np.empty((P, R))
+        a_out = np.empty((P, R, n))
+        for p in range(P):
+            for a in range(R):
+                y_out[p, a] = theta[p, a * m]
+                for i in range(n):
+                    a_out[p, a, i] = theta[p, a * m + 1 + i]
+        return y_out, a_out, cost, unf
 
 
 def fit_linear(centers, widths, prior_outputs, prior_slopes, X, t, ridge, weights=None):
