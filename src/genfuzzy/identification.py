@@ -57,6 +57,33 @@ def wrap_angle(theta):
     return (np.asarray(theta) + np.pi) % (2.0 * np.pi) - np.pi
 
 
+def _regressor_row(y: np.ndarray, u: np.ndarray, k: int, spec: RegressorSpec, dt: float) -> np.ndarray:
+    """:func:`regressor_rows` of one index (the online loop's two calls per sample) in Python
+    floats: the same IEEE operations in the same order (``%`` of floats is NumPy's remainder),
+    without the small-array overhead."""
+    if k - spec.max_lag < 0 or k >= y.shape[0]:  # the array path's indexing errors and wraparound
+        return regressor_rows(y, u, np.array([k]), spec, dt)[0]
+    two_pi = 2.0 * np.pi
+    cols = []
+    if spec.coordinates == "lags":
+        for j in spec.y_lags:
+            value = float(y[k - j])
+            cols.append((value + np.pi) % two_pi - np.pi if spec.wrap and j == 0 else value)
+    else:
+        diff = [float(y[k - j]) for j in spec.y_lags]
+        for order in range(len(spec.y_lags)):
+            column = diff[0]
+            if order == 0:
+                column = (column + np.pi) % two_pi - np.pi if spec.wrap else column
+            else:
+                column = column / dt**order
+            cols.append(column)
+            diff = [diff[i] - diff[i + 1] for i in range(len(diff) - 1)]
+    for j in spec.u_lags:
+        cols.append(float(u[k - j]))
+    return np.array(cols, dtype=np.float64)
+
+
 @dataclass(frozen=True)
 class RegressorSpec:
     """Which lags the inverse model sees and in which coordinates.
@@ -170,33 +197,6 @@ def regressor_rows(y: np.ndarray, u: np.ndarray, k, spec: RegressorSpec, dt: flo
         cols.append(u[k - j])
     rows = np.stack(cols, axis=-1)
     return rows[0] if scalar else rows
-
-
-def _regressor_row(y: np.ndarray, u: np.ndarray, k: int, spec: RegressorSpec, dt: float) -> np.ndarray:
-    """:func:`regressor_rows` of one index (the online loop's two calls per sample) in Python
-    floats: the same IEEE operations in the same order (``%`` of floats is NumPy's remainder),
-    without the small-array overhead."""
-    if k - spec.max_lag < 0 or k >= y.shape[0]:  # the array path's indexing errors and wraparound
-        return regressor_rows(y, u, np.array([k]), spec, dt)[0]
-    two_pi = 2.0 * np.pi
-    cols = []
-    if spec.coordinates == "lags":
-        for j in spec.y_lags:
-            value = float(y[k - j])
-            cols.append((value + np.pi) % two_pi - np.pi if spec.wrap and j == 0 else value)
-    else:
-        diff = [float(y[k - j]) for j in spec.y_lags]
-        for order in range(len(spec.y_lags)):
-            column = diff[0]
-            if order == 0:
-                column = (column + np.pi) % two_pi - np.pi if spec.wrap else column
-            else:
-                column = column / dt**order
-            cols.append(column)
-            diff = [diff[i] - diff[i + 1] for i in range(len(diff) - 1)]
-    for j in spec.u_lags:
-        cols.append(float(u[k - j]))
-    return np.array(cols, dtype=np.float64)
 
 
 def regressor_targets(u: np.ndarray, k) -> np.ndarray:
