@@ -81,12 +81,42 @@ VARIANTS = {
     ),
 }
 
+#: Run order (cheap and most telling first; a stopped study resumes where it was).
+ORDER = [
+    "default",
+    "lead-1",
+    "past-voltages",
+    "paper-preset",
+    "ga-paper",
+    "rules-5",
+    "rules-20",
+    "const-10",
+    "const-20",
+    "const-60",
+    "pure-ga-10",
+    "window-200",
+    "window-800",
+    "gps-2",
+    "frozen",
+    "prior-60",
+    "noise",
+    "noise-filter-10-o5",
+    "filter-10-o5",
+    "const-120",
+    "pure-ga-60",
+    "gps-4",
+    "prior-previous",
+    "warm-50",
+    "noise-filter-5-o4",
+]
+
 METRICS = ("rmse_nominal", "rmse_after_change", "rmse_final", "recovery_time_s", "ms_per_sample")
 
 
 def tasks_for(seeds, only=None):
     tasks = []
-    for label, (_, settings) in VARIANTS.items():
+    for label in ORDER:
+        settings = VARIANTS[label][1]
         if only and label not in only:
             continue
         grid = {key: [value] for key, value in settings.items()}
@@ -103,20 +133,20 @@ def _fmt(v, digits=3):
 def table(agg: dict) -> str:
     by_combination = {c["combination"]: c for c in agg["combinations"]}
     lines = [
-        "| variant | what it tests | nominal | after change | final | recovery (s) | ms/sample |",
-        "|---|---|---|---|---|---|---|",
+        "| variant | what it tests | seeds | nominal | after change | final | recovery (s) | ms/sample |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for label, (what, settings) in VARIANTS.items():
         key = ",".join(f"{k}={_label(v)}" for k, v in settings.items()) or "base"
         comb = by_combination.get(key)
-        if comb is None:
+        if comb is None or not comb["finished"]:
             continue
         cells = []
         for metric in METRICS:
             st = comb["metrics"][metric]
             digits = 2 if metric == "ms_per_sample" else 3
             cells.append(f"{_fmt(st['median'], digits)} / {_fmt(st['worst'], digits)}")
-        lines.append(f"| {label} | {what} | " + " | ".join(cells) + " |")
+        lines.append(f"| {label} | {what} | {comb['finished']} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
