@@ -127,7 +127,9 @@ def tasks_for(seeds, only=None):
 def _fmt(v, digits=3):
     if v is None:
         return "never"
-    return f"{v:.{digits}f}" if isinstance(v, float) and v < 10 else f"{v:g}"
+    if isinstance(v, float) and v >= 10:
+        return f"{v:.1f}" if digits < 3 else f"{v:g}"
+    return f"{v:.{digits}f}" if isinstance(v, float) else f"{v:g}"
 
 
 def table(agg: dict) -> str:
