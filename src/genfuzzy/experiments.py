@@ -28,12 +28,14 @@ from .identification import (
 )
 from .loop import ExcitationConfig, RunResult, excitation_data, excitation_voltage, run_online
 from .plant import ArmParams
+from .runlog import COLUMNS, FIELDS, RunStats, StreamLog, timeseries_rows
 from .scenarios import Scenario
 
 __all__ = [
     "pose_output",
     "summarize_run",
     "write_timeseries",
+    "scenario_log",
     "write_json",
     "run_scenario",
     "identification_experiment",
@@ -113,13 +115,18 @@ def settings_dict(scenario: Scenario) -> dict:
 
 
 def summarize_run(scenario: Scenario, result: RunResult) -> dict:
-    """The summary metrics of one run (see the README for the definitions)."""
+    """The summary metrics of one run (see the README for the definitions).
+
+    They come from the run's accumulators (:class:`genfuzzy.runlog.RunStats`): a streamed run
+    carries them in ``result.stats``; for an in-memory run they are computed from its arrays by
+    the same code, so both give the same numbers.
+    """
     loop = scenario.loop
-    period = loop.reference.period
+    stats = result.stats if result.stats is not None else RunStats.from_result(loop, result)
     times = [d.time for d in loop.disturbances]
     summary = {"status": result.status, "status_sample": result.status_sample, "reason": result.reason}
     try:
-        track = metrics.tracking_metrics(result.t, pose_output(result), result.yr, period, times)
+        track = metrics.tracking_from_sums(stats.periods, times)
     except ValueError as exc:  # shorter than one period (an interrupted run)
         track = {
             "rmse_nominal": None,
@@ -129,7 +136,9 @@ def summarize_run(scenario: Scenario, result: RunResult) -> dict:
             "period_rmse": [],
             "note": str(exc),
         }
-    volt = metrics.voltage_metrics(result.u_command, loop.voltage_limit)
+    if stats.voltage is None:  # no sample
+        raise ValueError("u must hold at least one sample")
+    volt = stats.voltage
     summary.update(
         {
             "rmse_nominal": track["rmse_nominal"],
@@ -138,20 +147,19 @@ def summarize_run(scenario: Scenario, result: RunResult) -> dict:
             "recovery_time_s": track["recovery_time_s"],
             "max_abs_voltage": volt["max_abs_voltage"],
             "saturated_samples": volt["saturated_samples"],
-            "unfired_samples": int(np.count_nonzero(result.unfired)),
-            "dropped_samples": int(np.count_nonzero(result.sensor == 1)),
-            "rejected_samples": int(np.count_nonzero(result.sensor == 2)),
-            "stuck_samples": int(np.count_nonzero(result.sensor == 3)),
+            "unfired_samples": stats.unfired,
+            "dropped_samples": stats.sensor[1],
+            "rejected_samples": stats.sensor[2],
+            "stuck_samples": stats.sensor[3],
             "ms_per_sample": result.ms_per_sample,
             "real_time_ratio": (loop.dt * 1e3) / result.ms_per_sample if result.ms_per_sample > 0 else None,
             "samples": result.n,
             "seconds": result.seconds,
             "period_rmse": track.get("period_rmse"),
-            "full_turns": int(np.round(np.max(np.abs(result.theta - result.yr)) / (2 * np.pi)))
-            if result.n
-            else 0,
+            "full_turns": int(np.round(stats.max_deviation / (2 * np.pi))) if result.n else 0,
             "warm_start": result.warm_start,
             "seed": scenario.seed,
+            "log_every": result.log_every,
             "settings": settings_dict(scenario),
         }
     )
@@ -159,59 +167,54 @@ def summarize_run(scenario: Scenario, result: RunResult) -> dict:
 
 
 def write_timeseries(path, result: RunResult) -> None:
-    """CSV: time, reference input, reference output, measured and true angle, voltage, cost..."""
+    """CSV: time, reference input, reference output, measured and true angle, voltage, cost...
+
+    The columns are :data:`genfuzzy.runlog.COLUMNS`; a streamed run writes the same file as it
+    goes (:class:`genfuzzy.runlog.StreamLog`).
+    """
     path = Path(path)
     tmp = path.with_suffix(".tmp")
     with open(tmp, "w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(
-            [
-                "time",
-                "reference_input",
-                "reference_output",
-                "angle_measured",
-                "angle",
-                "voltage",
-                "voltage_command",
-                "best_cost",
-                "unfired",
-                "mass",
-                "sensor",
-            ]
-        )
-        for row in zip(
-            result.t,
-            result.r,
-            result.yr,
-            result.y,
-            result.theta,
-            result.u,
-            result.u_command,
-            result.best_cost,
-            result.unfired.astype(int),
-            result.mass,
-            result.sensor.astype(int),
-            strict=True,
-        ):
-            w.writerow([f"{v:.10g}" if isinstance(v, float) else v for v in map(_py, row)])
+        w.writerow(COLUMNS)
+        w.writerows(timeseries_rows({f: getattr(result, f) for f in FIELDS}))
     os.replace(tmp, path)
 
 
-def _py(v):
-    return v.item() if isinstance(v, np.generic) else v
+def scenario_log(scenario: Scenario, out_dir=None) -> StreamLog:
+    """The streaming sink of a scenario: ``<out_dir>/<name>.csv`` (no file without ``out_dir``)."""
+    path = None if out_dir is None else Path(out_dir) / f"{scenario.name}.csv"
+    return StreamLog(path, log_every=scenario.log_every)
 
 
-def run_scenario(scenario: Scenario, out_dir=None, *, callback=None, stop=None, figures=True):
+def run_scenario(scenario: Scenario, out_dir=None, *, callback=None, stop=None, figures=True, stream=True):
     """Run one scenario; write ``<name>.csv`` and figures to ``out_dir`` if given.
+
+    ``stream`` (the default): the time series is appended to ``<name>.csv`` in chunks as the run
+    goes (:class:`genfuzzy.runlog.StreamLog`), so memory does not grow with the run's length and
+    a run that stops or fails midway leaves every sample up to the last; the returned result
+    then holds every ``scenario.log_every``-th sample (all of them for runs of up to
+    :data:`genfuzzy.runlog.FIGURE_SAMPLES` samples when ``log_every`` is unset), which the
+    figures use, and the summary's accumulators over all samples. ``stream=False``: the whole run
+    in memory, the CSV written at the end.
 
     Returns ``(result, summary)``.
     """
-    result = run_online(scenario.loop, scenario.seed, callback=callback, stop=stop)
+    if stream:
+        log = scenario_log(scenario, out_dir)
+        try:
+            result = run_online(scenario.loop, scenario.seed, callback=callback, stop=stop, log=log)
+        except BaseException:
+            log.abort()
+            raise
+    else:
+        result = run_online(scenario.loop, scenario.seed, callback=callback, stop=stop)
     summary = summarize_run(scenario, result)
     if out_dir is not None:
         out_dir = Path(out_dir)
-        write_timeseries(out_dir / f"{scenario.name}.csv", result)
-        if figures and result.n > 1:
+        if not stream:
+            write_timeseries(out_dir / f"{scenario.name}.csv", result)
+        if figures and result.t.size > 1:
             scenario_figures(scenario, result, out_dir)
     return result, summary
 

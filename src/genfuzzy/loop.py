@@ -35,6 +35,7 @@ from .identification import (
 )
 from .plant import ArmParams, PlantDivergenceError, SingleLinkArm
 from .reference import ReferenceConfig, reference_derivatives, reference_trajectory
+from .runlog import ArrayLog
 
 __all__ = [
     "Disturbance",
@@ -242,6 +243,11 @@ class RunResult:
     saturation, ``best_cost`` the identifier's best cost after each sample (V^2), ``unfired``
     whether the controller's rules all failed to fire at that sample (fallback used), ``mass``
     the plant mass in force.
+
+    From a streamed run (:class:`~genfuzzy.runlog.StreamLog`) the arrays hold every
+    ``log_every``-th sample only; ``samples`` is then the number completed, ``stats`` the
+    summary's accumulators over every sample (:class:`~genfuzzy.runlog.RunStats`) and
+    ``timeseries`` the CSV file holding every sample (or None).
     """
 
     t: np.ndarray
@@ -261,10 +267,15 @@ class RunResult:
     seconds: float
     loop_seconds: float
     warm_start: dict
+    samples: int | None = None
+    log_every: int = 1
+    stats: object = None
+    timeseries: object = None
 
     @property
     def n(self) -> int:
-        return int(self.t.size)
+        """Samples completed (the arrays hold every ``log_every``-th of them)."""
+        return int(self.t.size) if self.samples is None else int(self.samples)
 
     @property
     def ms_per_sample(self) -> float:
@@ -354,7 +365,7 @@ def _exact_inverse_voltage(params: ArmParams, yr_derivs: np.ndarray) -> float:
     return c3 * d3 + c2 * d2 + c1 * d1 + c0
 
 
-def run_online(config: LoopConfig, rng, *, callback=None, stop=None) -> RunResult:
+def run_online(config: LoopConfig, rng, *, callback=None, stop=None, log=None) -> RunResult:
     """Run the online identify-and-control loop (or a baseline controller through the same loop).
 
     Parameters
@@ -367,6 +378,11 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None) -> RunResul
     stop : callable() -> str or None
         Polled every sample; a non-empty string stops the run cleanly with that reason
         (used for SIGINT / SIGTERM). Everything produced so far is returned.
+    log : genfuzzy.runlog.ArrayLog, genfuzzy.runlog.StreamLog or None
+        Where the per-sample log goes. None (an :class:`~genfuzzy.runlog.ArrayLog`): every sample
+        in the result's arrays. A :class:`~genfuzzy.runlog.StreamLog` appends the samples to a CSV
+        file in chunks as the run goes and keeps only the summary's accumulators (the result's
+        ``stats``) and every ``log_every``-th sample (the result's arrays) in memory.
     """
     rng = np.random.default_rng(rng)
     warm_rng, ga_rng, noise_rng, fault_rng = rng.spawn(4)
@@ -419,15 +435,13 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None) -> RunResul
     schedule = sorted(config.disturbances, key=lambda d: d.time)
     next_dist = 0
 
-    out_t = np.empty(n)
-    out_y = np.empty(n)
-    out_theta = np.empty(n)
-    out_u = np.empty(n)
-    out_uc = np.empty(n)
-    out_cost = np.full(n, np.nan)
-    out_unfired = np.zeros(n, dtype=bool)
-    out_mass = np.empty(n)
-    out_sensor = np.zeros(n, dtype=np.int8)
+    # The per-sample log: columns indexed by sample, kept in memory or streamed (see runlog).
+    log = ArrayLog() if log is None else log
+    cols = log.start(config, r, yr)
+    out_t, out_y, out_theta, out_u, out_uc = (cols[f] for f in ("t", "y", "theta", "u", "u_command"))
+    out_cost, out_unfired, out_mass, out_sensor = (
+        cols[f] for f in ("best_cost", "unfired", "mass", "sensor")
+    )
     valid_h = np.ones(pad + n + 1, dtype=bool)
     last_good = 0.0
     invalid_run = 0
@@ -553,19 +567,8 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None) -> RunResul
         k = n
     done = k
     loop_seconds = time.perf_counter() - loop_start
-    sl = slice(0, done)
     return RunResult(
-        t=out_t[sl].copy(),
-        y=out_y[sl].copy(),
-        theta=out_theta[sl].copy(),
-        yr=yr[:done].copy(),
-        r=r[:done].copy(),
-        u=out_u[sl].copy(),
-        u_command=out_uc[sl].copy(),
-        best_cost=out_cost[sl].copy(),
-        unfired=out_unfired[sl].copy(),
-        mass=out_mass[sl].copy(),
-        sensor=out_sensor[sl].copy(),
+        **log.finish(done),
         status=status,
         status_sample=status_sample,
         reason=reason,

@@ -16,13 +16,34 @@ periods). Sample ``i`` belongs to the period whose half-open interval holds ``t[
 across. Only full periods are ever measured: a window after a change starts at the first period
 boundary at or after the change, so a change in mid-period leaves that period out of both the
 "before" and the "after" measurements.
+
+One definition, two sources. Every period RMSE is ``sqrt(sum / count)`` of the squared error's
+per-period sum and sample count, accumulated by :class:`PeriodSums` (in time order, each period's
+sum added up sample by sample, so the result does not depend on how the samples were split into
+chunks). The array functions below (:func:`tracking_metrics`, :func:`change_metrics`) feed their
+arrays through it in one chunk; a streamed run feeds it chunk by chunk as the samples are logged
+and gets the same numbers from :func:`tracking_from_sums` and :func:`change_from_sums`, with
+memory proportional to the number of periods, not of samples. Likewise :func:`voltage_metrics`
+of a whole array equals :func:`merge_voltage_metrics` of its chunks' values.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-__all__ = ["rmse", "period_windows", "tracking_metrics", "change_metrics", "voltage_metrics"]
+__all__ = [
+    "rmse",
+    "period_windows",
+    "PeriodSums",
+    "tracking_metrics",
+    "tracking_from_sums",
+    "change_metrics",
+    "change_from_sums",
+    "voltage_metrics",
+    "merge_voltage_metrics",
+]
 
 
 def rmse(a: np.ndarray, b: np.ndarray) -> float:
@@ -100,8 +121,87 @@ def _check_signals(t, y, yr) -> tuple[np.ndarray, float, np.ndarray]:
     return t, dt, y - yr
 
 
-def _period_rmse(error: np.ndarray, i0: np.ndarray, i1: np.ndarray) -> np.ndarray:
-    return np.array([np.sqrt(np.mean(error[a:b] ** 2)) for a, b in zip(i0, i1, strict=True)])
+class PeriodSums:
+    """Per-period sums of the squared tracking error and sample counts, fed in time order.
+
+    Parameters
+    ----------
+    period : float
+        Reference period in s, at least ``dt``.
+    dt : float
+        Sample interval in s (> 0): sets the boundary tolerance ``1e-6 dt`` and, with the first
+        and last sample times, which periods are full (see the module docstring).
+    start : float
+        Start of period ``k = 0`` in s.
+
+    Call :meth:`add` with consecutive chunks of sample times and errors (any chunk sizes); the
+    state is a few numbers per period touched, so a run of any length fits in little memory.
+    """
+
+    def __init__(self, period: float, dt: float, start: float = 0.0):
+        dt = float(dt)
+        if not (math.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be finite and > 0; got {dt!r}")
+        self.period = _check_period(period, dt)
+        self.dt = dt
+        self.start = float(start)
+        self.tol = 1e-6 * dt
+        self.sums: dict[int, float] = {}
+        self.counts: dict[int, int] = {}
+        self.n = 0
+        self.t_first = math.nan
+        self.t_last = math.nan
+
+    def add(self, t: np.ndarray, error: np.ndarray) -> None:
+        """Accumulate samples at times ``t`` (increasing, after the previous chunk's) with ``error``."""
+        t = np.asarray(t, dtype=np.float64).reshape(-1)
+        e2 = np.asarray(error, dtype=np.float64).reshape(-1) ** 2
+        if t.shape != e2.shape:
+            raise ValueError(f"t and error must have the same shape; got {t.shape} and {e2.shape}")
+        if t.size == 0:
+            return
+        if self.n and not t[0] > self.t_last:
+            raise ValueError("chunks must follow each other in time")
+        # Sample i is in period k when start + k period - tol <= t[i] < start + (k + 1) period - tol
+        # (the boundaries of _full_periods, computed by the same expression).
+        m0 = int(np.floor((t[0] - self.start) / self.period)) - 1
+        m = np.arange(m0, int(np.floor((t[-1] - self.start) / self.period)) + 3)
+        bounds = self.start + m * self.period - self.tol
+        k = m0 + np.searchsorted(bounds, t, side="right") - 1
+        cuts = np.flatnonzero(np.diff(k)) + 1
+        for a, b in zip(np.r_[0, cuts], np.r_[cuts, t.size], strict=True):
+            j = int(k[a])
+            if j < 0:  # before the first period
+                continue
+            # cumsum adds in order: the same sum whether the period came in one chunk or several.
+            self.sums[j] = float(np.cumsum(np.r_[self.sums.get(j, 0.0), e2[a:b]])[-1])
+            self.counts[j] = self.counts.get(j, 0) + int(b - a)
+        if not self.n:
+            self.t_first = float(t[0])
+        self.t_last = float(t[-1])
+        self.n += int(t.size)
+
+    def full_periods(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Starts (s), ends (s) and RMSEs of the full periods so far, shape (K,) each."""
+        if self.n < 2:
+            empty = np.zeros(0)
+            return empty, empty, empty
+        tol, period, start = self.tol, self.period, self.start
+        k_first = max(0, int(np.ceil((self.t_first - tol - start) / period)))
+        k_last = int(np.floor((self.t_last + self.dt + tol - start) / period)) - 1
+        k = np.arange(k_first, k_last + 1)
+        starts = start + k * period
+        ends = start + (k + 1) * period
+        values = np.array(
+            [math.sqrt(self.sums[j] / self.counts[j]) if self.counts.get(j) else math.nan for j in k.tolist()]
+        )
+        return starts, ends, values.reshape(-1)
+
+
+def _sums_of(t: np.ndarray, dt: float, error: np.ndarray, period: float, start: float) -> PeriodSums:
+    sums = PeriodSums(period, dt, start)
+    sums.add(t, error)
+    return sums
 
 
 def _change(
@@ -183,20 +283,39 @@ def change_metrics(
         never settles below the threshold.
     """
     t, dt, error = _check_signals(t, y, yr)
-    period = _check_period(period, dt)
+    sums = _sums_of(t, dt, error, period, first_period_start)
+    return change_from_sums(
+        sums,
+        change_time,
+        end_time,
+        rmse_nominal,
+        recovery_factor=recovery_factor,
+        recovery_atol=recovery_atol,
+    )
+
+
+def change_from_sums(
+    sums: PeriodSums,
+    change_time: float,
+    end_time: float | None,
+    rmse_nominal: float,
+    *,
+    recovery_factor: float = 2.0,
+    recovery_atol: float = 0.0,
+) -> dict:
+    """:func:`change_metrics` of the samples accumulated in ``sums`` (same arguments, same dict)."""
     _check_recovery(recovery_factor, recovery_atol)
     if not (np.isfinite(rmse_nominal) and rmse_nominal >= 0):
         raise ValueError(f"rmse_nominal must be finite and >= 0; got {rmse_nominal!r}")
     end_time = np.inf if end_time is None else float(end_time)
     if not float(change_time) <= end_time:
         raise ValueError(f"end_time must be None or >= change_time; got {end_time} < {change_time}")
-    starts, ends, i0, i1 = _full_periods(t, dt, period, float(first_period_start))
-    values = _period_rmse(error, i0, i1)
+    starts, ends, values = sums.full_periods()
     return _change(
         starts,
         ends,
         values,
-        1e-6 * dt,
+        sums.tol,
         float(change_time),
         end_time,
         float(rmse_nominal),
@@ -254,20 +373,37 @@ def tracking_metrics(
         (the nominal error, and so the recovery threshold, would be undefined).
     """
     t, dt, error = _check_signals(t, y, yr)
-    period = _check_period(period, dt)
+    sums = _sums_of(t, dt, error, period, first_period_start)
+    return tracking_from_sums(
+        sums, disturbance_times, recovery_factor=recovery_factor, recovery_atol=recovery_atol
+    )
+
+
+def tracking_from_sums(
+    sums: PeriodSums,
+    disturbance_times: tuple[float, ...] | list[float] | np.ndarray = (),
+    *,
+    recovery_factor: float = 2.0,
+    recovery_atol: float = 0.0,
+) -> dict:
+    """:func:`tracking_metrics` of the samples accumulated in ``sums`` (same dict, same errors).
+
+    The period and its first start are those ``sums`` was made with.
+    """
     _check_recovery(recovery_factor, recovery_atol)
     changes = np.asarray(disturbance_times, dtype=np.float64).reshape(-1)
     if not np.all(np.isfinite(changes)) or np.any(np.diff(changes) < 0):
         raise ValueError("disturbance_times must be finite and ascending")
-    start = float(first_period_start)
-    starts, ends, i0, i1 = _full_periods(t, dt, period, start)
+    period, start = sums.period, sums.start
+    if sums.n < 2:
+        raise ValueError(f"the run must hold at least 2 samples to measure tracking; got {sums.n}")
+    starts, ends, values = sums.full_periods()
     if starts.size == 0:
         raise ValueError(
-            f"the run ({t[0]:g} s to {t[-1]:g} s) holds no full reference period of {period:g} s "
-            f"(periods start at {start:g} s + k {period:g} s)"
+            f"the run ({sums.t_first:g} s to {sums.t_last:g} s) holds no full reference period of "
+            f"{period:g} s (periods start at {start:g} s + k {period:g} s)"
         )
-    values = _period_rmse(error, i0, i1)
-    tol = 1e-6 * dt
+    tol = sums.tol
     result = {
         "rmse_nominal": float(values[-1]),
         "rmse_after_change": None,
@@ -321,3 +457,18 @@ def voltage_metrics(u: np.ndarray, limit: float | None = None) -> dict:
             raise ValueError(f"limit must be None or finite and > 0; got {limit!r}")
         saturated = int(np.count_nonzero(np.abs(u) >= limit))
     return {"max_abs_voltage": float(np.max(np.abs(u))), "saturated_samples": saturated}
+
+
+def merge_voltage_metrics(a: dict | None, b: dict) -> dict:
+    """:func:`voltage_metrics` of two consecutive chunks joined, from each chunk's values.
+
+    ``a`` may be None (nothing before ``b``). The maximum keeps NaN, as ``np.max`` does.
+    """
+    if a is None:
+        return dict(b)
+    ma, mb = a["max_abs_voltage"], b["max_abs_voltage"]
+    sa, sb = a["saturated_samples"], b["saturated_samples"]
+    return {
+        "max_abs_voltage": float(np.max([ma, mb])),
+        "saturated_samples": None if sa is None else int(sa + sb),
+    }

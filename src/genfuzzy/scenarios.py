@@ -41,6 +41,7 @@ TOP_LEVEL_KEYS = {
     "sensor_max_jump": 1.0,
     "stuck_samples": 20,
     "max_invalid_samples": 100,
+    "log_every": None,
 }
 TABLES = ("plant", "reference", "disturbance", "identifier", "ga", "excitation", "pid", "feedback", "faults")
 FAULT_KEYS = {"dropout_rate": 0.0, "spike_rate": 0.0, "spike_size": 0.5, "stuck_at": None, "stuck_for": 0.0}
@@ -89,12 +90,18 @@ NAME_CHARS = set("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789
 
 @dataclass(frozen=True)
 class Scenario:
-    """A named, validated experiment: loop settings and the seed."""
+    """A named, validated experiment: loop settings and the seed.
+
+    ``log_every``: a streamed run keeps every ``log_every``-th sample in memory for its figures
+    (None: the smallest stride that keeps at most :data:`genfuzzy.runlog.FIGURE_SAMPLES`); the
+    CSV and the summary always cover every sample.
+    """
 
     name: str
     seed: int
     loop: LoopConfig
     source: dict
+    log_every: int | None = None
 
     def with_seed(self, seed: int) -> Scenario:
         return replace(self, seed=seed)
@@ -325,6 +332,7 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
     sensor_max_jump = _number("sensor_max_jump", top["sensor_max_jump"], low=0, low_open=True, high=1e6)
     stuck_samples = _number("stuck_samples", top["stuck_samples"], low=2, high=10**7, integer=True)
     max_invalid = _number("max_invalid_samples", top["max_invalid_samples"], low=1, high=10**8, integer=True)
+    log_every = _number("log_every", top["log_every"], low=1, high=10**6, integer=True, allow_none=True)
 
     fb_data = data.get("feedback", {})
     _check_keys("feedback", fb_data, FEEDBACK_KEYS)
@@ -408,7 +416,13 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
         max_invalid_samples=int(max_invalid),
         angle_bound=float(angle_bound),
     )
-    return Scenario(name=name, seed=int(seed), loop=loop, source=data)
+    return Scenario(
+        name=name,
+        seed=int(seed),
+        loop=loop,
+        source=data,
+        log_every=None if log_every is None else int(log_every),
+    )
 
 
 def parse_override(text: str) -> tuple[list, object]:
