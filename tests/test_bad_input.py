@@ -121,6 +121,9 @@ WRONG_TYPES = [
     _case("controller-list", _tiny(controller=["pid"]), r"\bcontroller\b"),
     _case("controller-misspelled", _tiny(controller="pdi"), r"\bcontroller\b"),
     _case("name-int", _tiny(name=3), r"\bname\b"),
+    _case("log_every-float", _tiny(log_every=2.5), r"\blog_every\b"),
+    _case("log_every-float-integral", _tiny(log_every=10.0), r"\blog_every\b"),
+    _case("log_every-string", _tiny(log_every="auto"), r"\blog_every\b"),
     _case("name-empty", _tiny(name=" "), r"\bname\b"),
     _case("plant-list", _tiny(plant=[1.0]), r"\bplant\b"),
     _case("plant-number", _tiny(plant=2.0), r"\bplant\b"),
@@ -359,12 +362,14 @@ def _numeric_settings() -> dict:
     out.update({f"pid.{k}": v for k, v in PID_KEYS.items()})
     out["disturbance.time"] = 2.0
     out["disturbance.mass"] = 3.0
+    out["log_every"] = 10  # default None (automatic)
     return out
 
 
 NUMERIC = _numeric_settings()
 # Settings that must be > 0 (zero is as wrong as a negative number).
 STRICTLY_POSITIVE = {
+    "log_every",
     "duration",
     "dt",
     "voltage_limit",
@@ -589,6 +594,19 @@ CLI_CASES = [
         ["run", "{dir}/s.toml", "--out", "{dir}/out", "--set", "identifier.window=3"],
         r"identifier\.window",
         files={"s.toml": TINY_TOML},
+        slow=True,
+    ),
+    CliCase(
+        "run-set-log_every-zero",
+        ["run", "{dir}/s.toml", "--out", "{dir}/out", "--set", "log_every=0"],
+        r"\blog_every must be >= 1 and <= 1000000\b",
+        files={"s.toml": TINY_TOML},
+    ),
+    CliCase(
+        "run-log_every-float-in-file",
+        ["run", "{dir}/s.toml", "--out", "{dir}/out"],
+        r"\blog_every must be an integer\b",
+        files={"s.toml": "log_every = 2.5\n" + TINY_TOML},
         slow=True,
     ),
     CliCase(
