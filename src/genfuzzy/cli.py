@@ -564,7 +564,10 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--rules", type=int, default=None)
     sp.set_defaults(func=_cmd_identify)
 
-    sp = sub.add_parser("run", help="run a scenario file (TOML)")
+    sp = sub.add_parser(
+        "run",
+        help="run a scenario file (TOML); the time series streams to DIR/<name>.csv as the run goes",
+    )
     sp.add_argument("scenario")
     sp.add_argument("--out", required=True)
     sp.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
