@@ -8,8 +8,8 @@ out, and asks the sink for the arrays of its :class:`~genfuzzy.loop.RunResult` a
 * :class:`StreamLog` keeps a chunk of ``chunk`` samples; each full chunk is appended to the CSV
   (the columns and format of :func:`genfuzzy.experiments.write_timeseries`), added to the
   summary's accumulators (:class:`RunStats`: per reference period sums, counts, maxima) and
-  decimated into the copy kept for figures (every ``log_every``-th sample). Memory then does not
-  grow with the run's length beyond the decimated copy and a few numbers per reference period.
+  decimated into the copy kept for figures (every ``log_every``-th sample). The log's memory then
+  is one chunk, the decimated copy and a few numbers per reference period.
   When the run stops (complete, diverged, sensor fault, signal) the rest is written, so the CSV
   holds every sample up to the last; on an exception :meth:`StreamLog.abort` writes every sample
   that was completed.
