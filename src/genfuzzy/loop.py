@@ -425,9 +425,17 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None, log=None, o
         # The controller's queries are known ahead (the reference), so the input scaling covers
         # them as well as the excitation data.
         kq = np.arange(pad, pad + n) + lead
-        ref_rows = regressor_rows(yr_h, u_h, kq, spec, dt)
-        if spec.u_lags:  # the u columns of these rows are not known ahead: scale them from data
-            ref_rows = None
+        # Only each input's range matters to the scaling: take it in chunks of rows, so a long
+        # run never holds all of its reference rows at once (two rows: the minima and maxima).
+        ref_rows = None
+        if not spec.u_lags:  # with u columns the rows are not known ahead: scale them from data
+            lo = hi = None
+            for c0 in range(0, kq.size, 10_000):
+                block = regressor_rows(yr_h, u_h, kq[c0 : c0 + 10_000], spec, dt)
+                bmin, bmax = block.min(axis=0), block.max(axis=0)
+                lo = bmin if lo is None else np.minimum(lo, bmin)
+                hi = bmax if hi is None else np.maximum(hi, bmax)
+            ref_rows = np.stack([lo, hi])
         ident, warm_info, (Xe, te) = warm_start(config, warm_rng, scaling_rows=ref_rows, stop=stop)
         window = _Window(config.window, spec.n_inputs)
         # The window starts full of the warm-start data and slides into closed-loop data, so the
