@@ -29,7 +29,7 @@ __all__ = [
     "HAVE_NUMBA",
 ]
 
-from ._kernels import HAVE_NUMBA  # one switch for every compiled path (GENFUZZY_DISABLE_JIT)
+from ._kernels import HAVE_NUMBA, nearest_rule  # one switch for every compiled path (GENFUZZY_DISABLE_JIT)
 
 if HAVE_NUMBA:
     import numba
@@ -99,17 +99,7 @@ if HAVE_NUMBA:
                     total += f
             if k == 0:
                 unfired += 1
-                best = 0
-                best_d = np.inf
-                for r in range(R):
-                    dmax = 0.0
-                    for i in range(n):
-                        d = abs(X[s, i] - c[r, i]) * inv[r, i]
-                        if d > dmax:
-                            dmax = d
-                    if dmax < best_d:
-                        best_d = dmax
-                        best = r
+                best = nearest_rule(X[s], c, inv)
                 idx[s, 0] = best
                 val[s, 0] = 1.0
                 k = 1
@@ -327,18 +317,7 @@ if HAVE_NUMBA:
             for s in range(N):
                 if tot[s] == 0.0:  # no rule fires: all the weight on the nearest rule
                     unf[q] += 1
-                    best = 0
-                    best_d = np.inf
-                    for r in range(R):
-                        dmax = 0.0
-                        for i in range(n):
-                            d = abs(XT[i, s] - C[p, r, i]) * (2.0 / W[p, r, i])
-                            if d > dmax:
-                                dmax = d
-                        if dmax < best_d:
-                            best_d = dmax
-                            best = r
-                    phi[q, best, s] = 1.0
+                    phi[q, nearest_rule(XT[:, s], C[p], 2.0 / W[p]), s] = 1.0
                 tot[s] = 1.0 / tot[s] if tot[s] != 0.0 else 1.0
             for r in range(R):
                 f = phi[q, r]

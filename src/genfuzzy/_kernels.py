@@ -480,6 +480,27 @@ def _argmin_first(dist):
     return 0
 
 
+@_njit
+def nearest_rule(x, c, inv):
+    """Rule with the smallest ``max_i |x_i - c_Li| * inv_Li`` (first on ties): the no-firing fallback.
+
+    x (n,), c and inv (R, n) with inv = 2 / widths, for the kernels whose layout is (R, n).
+    """
+    R, n = c.shape
+    best = 0
+    best_d = np.inf
+    for r in range(R):
+        dmax = 0.0
+        for i in range(n):
+            d = abs(x[i] - c[r, i]) * inv[r, i]
+            if d > dmax:
+                dmax = d
+        if dmax < best_d:
+            best_d = dmax
+            best = r
+    return best
+
+
 @_njit(inline="always")
 def _nearest(cT, hT, x, s, dist):
     """Rule with the smallest ``max_i |x_si - c_iL| * h_iL`` (first on ties); dist (R,) is work."""
@@ -532,14 +553,8 @@ def _cost_one(c, w, y, x, t, rank, xb, lo, hi, work):
 @_njit
 def cost_jit(c, w, y, x, t):
     """Mean squared error (P,) and unfired count (P,); c, w (P, R, n), y (P, R), x (N, n), t (N,)."""
-    P, R, n = c.shape
-    rank, xb, lo, hi = _block_layout(x, _block_size(x.shape[0]), _input_padding(n))
-    work = _work(R, xb.shape[1], xb.shape[0], xb.shape[2])
-    cost = np.empty(P)
-    unfired = np.empty(P, np.int64)
-    for p in range(P):
-        cost[p], unfired[p] = _cost_one(c[p], w[p], y[p], x, t, rank, xb, lo, hi, work)
-    return cost, unfired
+    rank, xb, lo, hi = _block_layout(x, _block_size(x.shape[0]), _input_padding(c.shape[2]))
+    return _cost_layout(c, w, y, x, t, rank, xb, lo, hi)
 
 
 @_njit

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._hybrid import HAVE_NUMBA, normalized_firing
+from ._kernels import nearest_rule
 from .fuzzy import FuzzySystem, decode, encode, n_genes
 
 if HAVE_NUMBA:
@@ -105,19 +106,8 @@ if HAVE_NUMBA:
                     total += f
                 if total == 0.0:
                     unfired[p, s] = True
-                    best = 0
-                    best_d = np.inf
-                    for r in range(R):
-                        dmax = 0.0
-                        for i in range(n):
-                            d = abs(x[s, i] - c[p, r, i]) * (2.0 / w[p, r, i])
-                            if d > dmax:
-                                dmax = d
-                        if dmax < best_d:
-                            best_d = dmax
-                            best = r
-                        fire[r] = 0.0
-                    fire[best] = 1.0
+                    fire[:] = 0.0
+                    fire[nearest_rule(x[s], c[p], 2.0 / w[p])] = 1.0
                     total = 1.0
                 acc = 0.0
                 for r in range(R):
