@@ -166,3 +166,59 @@ def test_a_dead_sensor_stops_the_run_cleanly():
     res = run_online(sc.loop, 0)
     assert res.status == "sensor_fault" and res.status_sample == 30  # the 31st invalid one in a row
     assert "invalid measurements" in res.reason and res.n == 30
+
+
+def test_window_ages_count_from_the_newest_row():
+    """Oracle: push rows numbered 0, 1, 2, ...; a row's age is the newest number minus its own."""
+    from genfuzzy.loop import _Window
+
+    win = _Window(5, 1)
+    for j in range(12):
+        win.push(np.array([float(j)]), float(j))
+        _, t = win.view()
+        assert np.array_equal(win.ages(), j - t.astype(int))
+        assert sorted(win.ages().tolist()) == list(range(min(j + 1, 5)))
+
+
+def test_forgetting_weighs_rows_by_their_age(monkeypatch):
+    """With ``forgetting`` the identifier gets weights exp(-age dt / tau) over its window, the
+    newest row (target u(k - lead), the voltage applied lead samples before) weighing 1."""
+    from genfuzzy.identification import Identifier
+
+    tau = 0.5
+    sc = _scenario(identifier={"window": 40, "warm_generations": 3, "forgetting": tau}, duration=4.0)
+    seen = []
+    original = Identifier.generation
+
+    def spy(self, Xn, t, rng, *, moved, weights=None, prior=None):
+        if t.size == 40:  # the online window (the warm start's offline generations have more rows)
+            seen.append((t.copy(), None if weights is None else weights.copy()))
+        return original(self, Xn, t, rng, moved=moved, weights=weights, prior=prior)
+
+    monkeypatch.setattr(Identifier, "generation", spy)
+    res = run_online(sc.loop, 0)
+    assert res.status == "complete" and len(seen) > 10
+    dt, lead = sc.loop.dt, sc.loop.identifier.regressor.lead
+    expected = np.exp(-dt / tau * np.arange(40))
+    for t, w in seen:
+        assert w is not None and w.shape == t.shape
+        assert np.allclose(np.sort(w)[::-1], expected, rtol=1e-15, atol=0)
+    # the last call's newest row: its target is the voltage applied ``lead`` samples before the end
+    t, w = seen[-1]
+    assert t[np.argmax(w)] == res.u[res.n - 1 - lead]
+
+
+def test_forgetting_off_passes_no_weights(monkeypatch):
+    from genfuzzy.identification import Identifier
+
+    seen = []
+    original = Identifier.generation
+
+    def spy(self, Xn, t, rng, *, moved, weights=None, prior=None):
+        if t.size == 40:
+            seen.append(weights)
+        return original(self, Xn, t, rng, moved=moved, weights=weights, prior=prior)
+
+    monkeypatch.setattr(Identifier, "generation", spy)
+    run_online(_scenario(duration=4.0).loop, 0)
+    assert seen and all(w is None for w in seen)

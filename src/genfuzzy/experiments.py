@@ -110,6 +110,7 @@ def settings_dict(scenario: Scenario) -> dict:
                 "online_mutation_scale": loop.online_mutation_scale,
                 "ridge_target": loop.ridge_target,
                 "prior_time_constant": loop.prior_time_constant,
+                "forgetting": loop.forgetting,
             },
             "ga": asdict(ident.ga),
             "noise_std": loop.noise_std,

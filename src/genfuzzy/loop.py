@@ -165,6 +165,10 @@ class LoopConfig:
         s; with ``ridge_target = "warm"`` and a value > 0 the fixed prior becomes a slow
         exponential average of the best chromosome's consequents with this time constant, so the
         leak's bias after a load change fades while drift stays slow.
+    forgetting : float
+        s; > 0 weighs each window row by exp(-age / forgetting) in the identifier's costs and
+        least squares (exponential forgetting inside the window: recent rows count more, so the
+        model follows a load change sooner). 0: every row of the window weighs 1 (the paper).
     online_mutation_scale : float
         Online, the GA's mutation steps are multiplied by this factor: the antecedents (centers,
         widths) then drift slowly while the consequents follow the data by least squares. Measured:
@@ -226,6 +230,7 @@ class LoopConfig:
     anchor_weight: float = 0.1
     ridge_target: str = "warm"
     prior_time_constant: float = 5.0
+    forgetting: float = 0.0
     excitation: ExcitationConfig = field(default_factory=ExcitationConfig)
     noise_std: float = 0.0
     measurement_filter: float = 0.0
@@ -355,6 +360,11 @@ class _Window:
         n = min(self.count, self.size)
         return self.X[:n], self.t[:n]
 
+    def ages(self) -> np.ndarray:
+        """Age in rows (0: the newest) of every row of :meth:`view`, in its order."""
+        n = min(self.count, self.size)
+        return (self.count - 1 - np.arange(n)) % self.size
+
 
 def _exact_inverse_voltage(params: ArmParams, yr_derivs: np.ndarray) -> float:
     """Equation (1) with the true parameters: V = C3 th''' + C2 th'' + C1 th' + C0."""
@@ -438,6 +448,9 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None, log=None, o
             ref_rows = np.stack([lo, hi])
         ident, warm_info, (Xe, te) = warm_start(config, warm_rng, scaling_rows=ref_rows, stop=stop)
         window = _Window(config.window, spec.n_inputs)
+        decay = None
+        if config.forgetting > 0:
+            decay = np.exp(-dt / config.forgetting * np.arange(config.window))
         # The window starts full of the warm-start data and slides into closed-loop data, so the
         # online GA never fits a handful of rows.
         for x_row, target in zip(Xe[-config.window :], te[-config.window :], strict=True):
@@ -542,12 +555,12 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None, log=None, o
                 row = regressor_rows(yf_h, uf_h, i, spec, dt)
                 window.push(ident.scaling.apply(row), uf_h[i - lead])
                 Xw, tw = window.view()
-                weights = None
+                weights = None if decay is None else decay[window.ages()]
                 if anchor is not None:
                     Xw = np.concatenate([Xw, anchor[0]])
                     tw = np.concatenate([tw, anchor[1]])
-                    weights = np.ones(tw.size)
-                    weights[-anchor[1].size :] = config.anchor_weight
+                    aw = np.full(anchor[1].size, config.anchor_weight)
+                    weights = np.concatenate([np.ones(tw.size - aw.size) if weights is None else weights, aw])
                 if Xw.shape[0] >= min(config.window, 4 * spec.n_inputs):
                     for g in range(config.generations_per_sample):
                         ident.generation(Xw, tw, ga_rng, moved=(g == 0), weights=weights, prior=prior)

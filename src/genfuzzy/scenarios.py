@@ -73,6 +73,7 @@ IDENTIFIER_KEYS = {
     "anchor_weight": 0.1,
     "ridge_target": "warm",
     "prior_time_constant": 5.0,
+    "forgetting": 0.0,
 }
 PID_KEYS = {"kp": 5.0, "ki": 20.0, "kd": 5.0}  # grid-tuned at 2 kg, see README
 FEEDBACK_KEYS = {"kp": 0.0, "kd": 0.0}
@@ -294,6 +295,12 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
         low=0,
         high=1e7,
     )
+    forgetting = _number(
+        "identifier.forgetting",
+        ident_data.get("forgetting", defaults["forgetting"]),
+        low=0,
+        high=1e7,
+    )
     anchor_weight = _number(
         "identifier.anchor_weight",
         ident_data.get("anchor_weight", defaults["anchor_weight"]),
@@ -409,6 +416,7 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
         anchor_weight=float(anchor_weight),
         ridge_target=ridge_target,
         prior_time_constant=float(prior_tc),
+        forgetting=float(forgetting),
         excitation=excitation,
         noise_std=float(noise),
         measurement_filter=float(mfilter),
