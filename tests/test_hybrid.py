@@ -230,3 +230,52 @@ def test_compiled_linear_evaluation_equals_dense_reference(width, shape):
     assert np.array_equal(unfired, ref_unfired)
     if width[1] < 1e-3:
         assert unfired.any()
+
+
+def test_linear_lane_blocking_does_not_change_results():
+    """The chromosomes are solved in blocks of lanes (LANES): the online population of 50 (two
+    blocks of 28) gives bit for bit what one call per chromosome gives."""
+    from genfuzzy.identification import IdentifierConfig, initial_population
+
+    cfg = IdentifierConfig()
+    rng = np.random.default_rng(18)
+    X = rng.uniform(0, 1, (400, 4))
+    t = np.sin(4 * X[:, 0]) + X[:, 1] * X[:, 2] - X[:, 3]
+    genes = np.concatenate([initial_population(cfg, X, t, rng) for _ in range(2)])[:50]
+    c, w, y, a = cfg.decode(genes)
+    full = fit_linear(c, w, y, a, X, t, cfg.ridge)
+    one = [
+        fit_linear(c[p : p + 1], w[p : p + 1], y[p : p + 1], a[p : p + 1], X, t, cfg.ridge) for p in range(50)
+    ]
+    for j in range(4):
+        assert np.array_equal(full[j], np.concatenate([o[j] for o in one]))
+
+
+@pytest.mark.parametrize("case", ["disjoint", "dead_rules", "all_fire"])
+def test_linear_kernel_structured_firing(case):
+    """Firing patterns the random cases rarely reach: narrow rules on a grid (most rule pairs
+    never fire together), rules no sample reaches (only the ridge sets them) and wide rules
+    (every rule fires on every sample)."""
+    rng = np.random.default_rng(19)
+    P, R, n, N = 6, 10, 4, 400
+    X = rng.uniform(0, 1, (N, n))
+    t = np.sin(4 * X[:, 0]) + X[:, 1] * X[:, 2] - X[:, 3]
+    C = rng.uniform(0, 1, (P, R, n))
+    W = rng.uniform(0.6, 1.6, (P, R, n))
+    if case == "disjoint":
+        C[:, :, 0] = (np.arange(R) + 0.5) / R
+        W[:, :, 0] = 1.0 / R  # support of width 1 / R: neighbours never overlap
+        W[:, :, 1:] = 4.0
+    elif case == "dead_rules":
+        C[:, 3:7] = 50.0
+        W[:, 3:7] = 0.1
+    else:
+        W[:] = rng.uniform(8.0, 20.0, W.shape)
+    Y0 = rng.normal(0, 1, (P, R))
+    A0 = rng.normal(0, 1, (P, R, n))
+    got = fit_linear(C, W, Y0, A0, X, t, 1e-3)
+    ref = fit_linear_reference(C, W, Y0, A0, X, t, 1e-3)
+    _assert_linear_close(got, ref, rtol=1e-12)
+    if case == "dead_rules":
+        np.testing.assert_allclose(got[0][:, 3:7], Y0[:, 3:7], rtol=1e-12)  # ridge only: the prior
+        np.testing.assert_allclose(got[1][:, 3:7], A0[:, 3:7], rtol=1e-12)

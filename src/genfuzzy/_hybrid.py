@@ -253,8 +253,11 @@ def fit_linear_reference(centers, widths, prior_outputs, prior_slopes, X, t, rid
 
 #: Most chromosomes factorized together (the vectorized index of the batched Cholesky); the
 #: population is cut into equal blocks of at most LANES, rounded up to a multiple of 4
-#: (40 -> 2 x 20, 10 -> 1 x 12).
-LANES = 24
+#: (50 -> 2 x 28, 40 -> 2 x 20, 10 -> 1 x 12). The online call (P = 50: 10 survivors and 40
+#: children) took 3 x 20 lanes with LANES = 24, 10 of them padding; 2 x 28 is 4 % faster over the
+#: whole call (1.64 against 1.71 ms, old and new alternating on the same captured windows). The
+#: blocking does not change a result: every lane runs the same operations.
+LANES = 28
 
 
 if HAVE_NUMBA:
