@@ -209,3 +209,45 @@ def test_scalar_regressor_row_equals_the_array_path_bit_for_bit(spec):
             np.testing.assert_array_equal(one, ref)
     with pytest.raises(IndexError):
         regressor_rows(y, u, 300, spec, 0.05)
+
+
+def _fields(obj):
+    from dataclasses import fields
+
+    return {f.name: getattr(obj, f.name) for f in fields(obj)}
+
+
+@pytest.mark.parametrize("consequent", ["linear", "constant"])
+def test_best_system_fast_path_equals_the_validating_constructor(consequent):
+    """From the second call on, best_system fills the system without the constructor's checks:
+    it must give the same class and fields (read-only copies) as the validating path, and genes
+    that fail the checks must still raise its error."""
+    from dataclasses import replace
+
+    from genfuzzy.genetic import GAState
+    from genfuzzy.identification import Identifier
+
+    cfg = IdentifierConfig(consequent=consequent)
+    X, t = _data(cfg.regressor)
+    result = identify(X, t, cfg, 3, 2, snapshot_at=())
+    ident = Identifier(cfg, result.scaling, result.state)
+    first = ident.best_system()
+    for state in (result.state, replace(result.state, genes=result.state.genes[::-1].copy())):
+        ident.state = state
+        fast = ident.best_system()
+        slow = cfg.system(state.best_genes, ident.scaling, output_name=fast.output_name)
+        assert type(fast) is type(slow) is type(first)
+        got, want = _fields(fast), _fields(slow)
+        assert got.keys() == want.keys()
+        for name, value in want.items():
+            if isinstance(value, np.ndarray):
+                assert np.array_equal(got[name], value) and not got[name].flags.writeable, name
+                assert not np.shares_memory(got[name], state.genes), name
+            else:
+                assert got[name] == value, name
+        np.testing.assert_array_equal(fast(X[:50]), slow(X[:50]))
+    bad = result.state.genes.copy()
+    bad[:, cfg.n_rules * cfg.n_inputs] = 0.0  # first width of every chromosome
+    ident.state = GAState(**{**_fields(result.state), "genes": bad})
+    with pytest.raises(ValueError, match="widths must be positive"):
+        ident.best_system()
