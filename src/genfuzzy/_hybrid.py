@@ -582,7 +582,8 @@ if HAVE_NUMBA:
         phi = np.empty((L, R, N))
         tot = np.empty(N)
         A = np.empty((npairs, N))
-        Sb = np.zeros((npairs, nq, L))  # lanes past the last chromosome stay 0: G = lam I
+        Sq = np.empty((L, npairs, nq))  # pair-monomial sums, chromosome-major (BLAS output)
+        Sb = np.zeros((npairs, nq, L))  # the same, lane-innermost; lanes past the last stay 0: G = lam I
         Rb = np.zeros((R, m, L))
         E = np.zeros((R, m, L))
         Pb = np.zeros((K, L))
@@ -606,21 +607,18 @@ if HAVE_NUMBA:
                 Rb.fill(0.0)
                 E.fill(0.0)
                 Pb.fill(0.0)
-            unf_b = _firing_lanes(C, W, XT, XP, p0, pb, phi, tot)
             for q in range(pb):
-                unf[p0 + q] = unf_b[q]
-            for q in range(pb):
+                # firing, pair products and both products one chromosome at a time, so the
+                # firing (32 kB) is still in L1 when the pair products read it
+                unf[p0 + q] = _firing_lanes(C, W, XT, XP, p0 + q, 1, phi[q : q + 1], tot)[0]
                 k = 0
                 for a in range(R):
                     for b in range(a, R):
                         for s in range(N):
                             A[k, s] = phi[q, a, s] * phi[q, b, s]
                         k += 1
-                S = np.dot(A, Q)  # (npairs, nq): BLAS
+                np.dot(A, Q, Sq[q])  # (npairs, nq): BLAS
                 Rr = np.dot(phi[q], ZT)  # (R, m)
-                for k in range(npairs):
-                    for j in range(nq):
-                        Sb[k, j, q] = S[k, j]
                 for a in range(R):
                     for u in range(m):
                         Rb[a, u, q] = Rr[a, u]
@@ -630,6 +628,10 @@ if HAVE_NUMBA:
                     Pb[a * m, q] = y0[p0 + q, a]
                     for i in range(n):
                         Pb[a * m + 1 + i, q] = a0[p0 + q, a, i]
+            for k in range(npairs):  # lane-innermost copy, after the lanes: not one cache line per value
+                for j in range(nq):
+                    for q in range(pb):
+                        Sb[k, j, q] = Sq[q, k, j]
             _assemble(Sb, Rb, E, qidx, Pb, lam, G, rhs)
             _cholesky_solve_lanes(G, rhs, bad)
             for q in range(pb):
