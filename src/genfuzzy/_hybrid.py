@@ -250,6 +250,24 @@ def fit_linear_reference(centers, widths, prior_outputs, prior_slopes, X, t, rid
 #   runtime lane count and unsigned offsets (vectorized), panels of four, BLAS
 #   residual, four inputs per firing pass                                              1.4
 # Of the last, the 40 small BLAS products are about 45 %: the floor of this formulation.
+#
+# Measured again on the online call itself (P = 50: the 10 survivors re-evaluated and the 40
+# children of one sample; 40 windows captured from a 40 s online run, old and new alternating,
+# 400 calls each, median of three runs; load average 1.7-3 on the 2 shared cores):
+#   the version above (LANES 24: 3 x 20 lanes, 10 of them padding)                     1.64
+#   LANES 28 (2 x 28 lanes); firing, pair products and BLAS one chromosome at a time;
+#   the firing's 1 - |x - c| h as one FMA                                              1.54
+# Its parts, timed alone for the 50 chromosomes: pair products A 0.20, A Q 0.48-0.57, phi Z 0.09,
+# firing 0.20, assembly 0.05, Cholesky 0.24, prediction about 0.1 ms. Measured and left:
+# - the firing on the online window is dense (1.4 % of the (rule, sample) entries are zero, no
+#   rule pair is zero over the whole window, 9.9 of the 10 rules fire per sample): skipping zero
+#   pairs or zero rules would save nothing there;
+# - A Q is at the BLAS floor (9.5-11.5 us for 55 x 400 x 16; 15 columns 15.3 us, 24 columns
+#   19.9, A Q in chunks of 100-200 samples 60 % slower, two chromosomes per call no faster);
+# - Cholesky variants: two rows or two columns per trailing-update pass (slower or equal), one
+#   lane at a time vectorized along the rows (13 against 5 us per lane), FMA contraction (equal);
+# - survivors updated incrementally (the window slid by one row): at most the 10 survivors' A Q,
+#   about 0.17 ms, and the running sums drift (and the centering xbar moves every sample).
 
 #: Most chromosomes factorized together (the vectorized index of the batched Cholesky); the
 #: population is cut into equal blocks of at most LANES, rounded up to a multiple of 4
