@@ -250,23 +250,47 @@ def fit_linear_reference(centers, widths, prior_outputs, prior_slopes, X, t, rid
 #   runtime lane count and unsigned offsets (vectorized), panels of four, BLAS
 #   residual, four inputs per firing pass                                              1.4
 # Of the last, the 40 small BLAS products are about 45 %: the floor of this formulation.
+#
+# Measured again on the online call itself (P = 50: the 10 survivors re-evaluated and the 40
+# children of one sample; 40 windows captured from a 40 s online run, old and new alternating,
+# 400 calls each, median of three runs; load average 1.7-3 on the 2 shared cores):
+#   the version above (LANES 24: 3 x 20 lanes, 10 of them padding)                     1.64
+#   LANES 28 (2 x 28 lanes); firing, pair products and BLAS one chromosome at a time;
+#   the firing's 1 - |x - c| h as one FMA                                              1.54
+# Its parts, timed alone for the 50 chromosomes: pair products A 0.20, A Q 0.48-0.57, phi Z 0.09,
+# firing 0.20, assembly 0.05, Cholesky 0.24, prediction about 0.1 ms. Measured and left:
+# - the firing on the online window is dense (1.4 % of the (rule, sample) entries are zero, no
+#   rule pair is zero over the whole window, 9.9 of the 10 rules fire per sample): skipping zero
+#   pairs or zero rules would save nothing there;
+# - A Q is at the BLAS floor (9.5-11.5 us for 55 x 400 x 16; 15 columns 15.3 us, 24 columns
+#   19.9, A Q in chunks of 100-200 samples 60 % slower, two chromosomes per call no faster);
+# - Cholesky variants: two rows or two columns per trailing-update pass (slower or equal), one
+#   lane at a time vectorized along the rows (13 against 5 us per lane), FMA contraction (equal);
+# - survivors updated incrementally (the window slid by one row): at most the 10 survivors' A Q,
+#   about 0.17 ms, and the running sums drift (and the centering xbar moves every sample).
 
 #: Most chromosomes factorized together (the vectorized index of the batched Cholesky); the
 #: population is cut into equal blocks of at most LANES, rounded up to a multiple of 4
-#: (40 -> 2 x 20, 10 -> 1 x 12).
-LANES = 24
+#: (50 -> 2 x 28, 40 -> 2 x 20, 10 -> 1 x 12). The online call (P = 50: 10 survivors and 40
+#: children) took 3 x 20 lanes with LANES = 24, 10 of them padding; 2 x 28 is 4 % faster over the
+#: whole call (1.64 against 1.71 ms, old and new alternating on the same captured windows). The
+#: blocking does not change a result: every lane runs the same operations.
+LANES = 28
 
 
 if HAVE_NUMBA:
     _U = numba.uint64  # unsigned offsets: no wraparound test on the index, the loops vectorize
 
-    @numba.njit(cache=True)
+    @numba.njit(cache=True, fastmath={"contract"})
     def _firing_lanes(C, W, XT, XP, p0, pb, phi, tot):
         """phi[q] (R, N): normalized firing of chromosome p0 + q (q < pb); returns unfired counts.
 
         ``XP`` is ``XT`` (n, N) padded with zero rows to a multiple of four inputs; the padded
         inputs get c = 0, h = 0, so their membership is exactly 1. Four inputs per pass over the
         samples (the product in input order, as the reference), the firing sum in the same pass.
+        ``1 - |x - c| h`` as one fused multiply-add (fastmath "contract" only; no reassociation):
+        12 % faster (0.197 against 0.225 ms for 50 chromosomes on the online window), memberships
+        within one rounding of the reference's.
         """
         _, R, n = C.shape
         N = XT.shape[1]
@@ -579,7 +603,8 @@ if HAVE_NUMBA:
         phi = np.empty((L, R, N))
         tot = np.empty(N)
         A = np.empty((npairs, N))
-        Sb = np.zeros((npairs, nq, L))  # lanes past the last chromosome stay 0: G = lam I
+        Sq = np.empty((L, npairs, nq))  # pair-monomial sums, chromosome-major (BLAS output)
+        Sb = np.zeros((npairs, nq, L))  # the same, lane-innermost; lanes past the last stay 0: G = lam I
         Rb = np.zeros((R, m, L))
         E = np.zeros((R, m, L))
         Pb = np.zeros((K, L))
@@ -603,21 +628,18 @@ if HAVE_NUMBA:
                 Rb.fill(0.0)
                 E.fill(0.0)
                 Pb.fill(0.0)
-            unf_b = _firing_lanes(C, W, XT, XP, p0, pb, phi, tot)
             for q in range(pb):
-                unf[p0 + q] = unf_b[q]
-            for q in range(pb):
+                # firing, pair products and both products one chromosome at a time, so the
+                # firing (32 kB) is still in L1 when the pair products read it
+                unf[p0 + q] = _firing_lanes(C, W, XT, XP, p0 + q, 1, phi[q : q + 1], tot)[0]
                 k = 0
                 for a in range(R):
                     for b in range(a, R):
                         for s in range(N):
                             A[k, s] = phi[q, a, s] * phi[q, b, s]
                         k += 1
-                S = np.dot(A, Q)  # (npairs, nq): BLAS
+                np.dot(A, Q, Sq[q])  # (npairs, nq): BLAS
                 Rr = np.dot(phi[q], ZT)  # (R, m)
-                for k in range(npairs):
-                    for j in range(nq):
-                        Sb[k, j, q] = S[k, j]
                 for a in range(R):
                     for u in range(m):
                         Rb[a, u, q] = Rr[a, u]
@@ -627,6 +649,10 @@ if HAVE_NUMBA:
                     Pb[a * m, q] = y0[p0 + q, a]
                     for i in range(n):
                         Pb[a * m + 1 + i, q] = a0[p0 + q, a, i]
+            for k in range(npairs):  # lane-innermost copy, after the lanes: not one cache line per value
+                for j in range(nq):
+                    for q in range(pb):
+                        Sb[k, j, q] = Sq[q, k, j]
             _assemble(Sb, Rb, E, qidx, Pb, lam, G, rhs)
             _cholesky_solve_lanes(G, rhs, bad)
             for q in range(pb):
