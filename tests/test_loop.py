@@ -222,3 +222,102 @@ def test_forgetting_off_passes_no_weights(monkeypatch):
     monkeypatch.setattr(Identifier, "generation", spy)
     run_online(_scenario(duration=4.0).loop, 0)
     assert seen and all(w is None for w in seen)
+
+
+# ------------------------------------------------------------------------------ the catch
+CATCH_BASE = {
+    "duration": 24.0,
+    "reference": {"period": 8.0},
+    "identifier": {"window": 100, "warm_generations": 30},
+    "excitation": {"duration": 30.0},
+}
+
+
+def _catch_run(catch=None, **extra):
+    data = {**CATCH_BASE, **extra, "catch": catch or {}}
+    sc = scenario_from_mapping(data, "t")
+    return sc, run_online(sc.loop, 0)
+
+
+def test_catch_stops_the_runaway_arm_after_a_load_drop():
+    """2 -> 0.5 kg: without the catch the arm spins (tens of radians away from the reference);
+    with it the arm stays within a turn and tracks again."""
+    drop = [{"time": 8.0, "mass": 0.5}]
+    _, off = _catch_run({"speed": 0.0}, disturbance=drop)
+    _, on = _catch_run(disturbance=drop)
+    assert off.catch_samples == 0 and on.catch_samples > 0
+    assert np.max(np.abs(off.theta - off.yr)) > 4 * np.pi
+    assert np.max(np.abs(on.theta - on.yr)) < 2 * np.pi
+    assert on.status == off.status == "complete"
+
+
+def test_catch_brakes_with_its_gain_and_discounts_the_window(monkeypatch):
+    """On a braking sample the command is the fuzzy inverse's voltage minus gain x speed error;
+    when a catch starts, the rows held until then weigh ``discount`` in the identifier's fits."""
+    from genfuzzy.identification import Identifier
+    from genfuzzy.tsk import evaluate_linear
+
+    seen_w = []
+    original = Identifier.generation
+
+    def spy(self, Xn, t, rng, *, moved, weights=None, prior=None):
+        if t.size == 100:
+            seen_w.append(None if weights is None else weights.copy())
+        return original(self, Xn, t, rng, moved=moved, weights=weights, prior=prior)
+
+    ff = []
+
+    class Feedforward:  # the fuzzy inverse's own voltage at every sample, from what it evaluated
+        def on_warm_start(self, system, info):
+            pass
+
+        def on_sample(self, k, t, system, xn):
+            out = evaluate_linear(
+                system.centers[None],
+                system.widths[None],
+                system.outputs[None],
+                system.slopes[None],
+                xn[None, :],
+            )
+            ff.append(float(out[0][0]))
+
+    monkeypatch.setattr(Identifier, "generation", spy)
+    data = {**CATCH_BASE, "catch": {"discount": 0.25}, "disturbance": [{"time": 8.0, "mass": 0.5}]}
+    sc = scenario_from_mapping(data, "t")
+    res = run_online(sc.loop, 0, observer=Feedforward())
+    assert res.catch_samples > 0
+    ff = np.array(ff)
+    dt = sc.loop.dt
+    speed_err = np.diff(res.y) / dt - np.diff(res.yr) / dt
+    braked = ~np.isclose(res.u_command[1:], ff[1:], rtol=0, atol=1e-12)
+    assert braked.sum() == res.catch_samples
+    expected = ff[1:][braked] - 10.0 * speed_err[braked]
+    assert np.allclose(res.u_command[1:][braked], expected, rtol=1e-12, atol=1e-9)
+    assert np.all(np.abs(speed_err[braked]) >= 0.5 * 2.0)  # released below half the threshold
+    discounted = [w for w in seen_w if w is not None]
+    assert discounted, "the catch discounted no window"
+    assert np.isclose(discounted[0].min(), 0.25) and discounted[0].max() == 1.0
+
+
+def test_catch_ignores_sensor_spikes():
+    """Spikes of 0.5 rad pass the measurement guard (1 rad) but give speed errors of opposite
+    signs on consecutive samples: with confirm = 3 the catch does not act; with 1 it would."""
+    faults = {"spike_rate": 0.05}
+    _, plain = _catch_run({"speed": 0.0}, faults=faults)
+    _, guarded = _catch_run(faults=faults)
+    _, eager = _catch_run({"confirm": 1}, faults=faults)
+    assert guarded.catch_samples == 0 and eager.catch_samples > 0
+    assert np.array_equal(plain.u, guarded.u)
+
+
+def test_catch_never_acts_while_tracking_so_the_run_is_unchanged():
+    _, off = _catch_run({"speed": 0.0})
+    _, on = _catch_run()
+    assert on.catch_samples == 0
+    for name in ("theta", "u", "best_cost"):
+        assert np.array_equal(getattr(off, name), getattr(on, name), equal_nan=True)
+
+
+def test_paper_preset_has_no_catch():
+    assert scenario_from_mapping({"identifier": {"preset": "paper"}}).loop.catch.speed == 0.0
+    assert scenario_from_mapping({}).loop.catch.speed == 2.0

@@ -118,6 +118,7 @@ def settings_dict(scenario: Scenario) -> dict:
             "measurement_filter_order": loop.measurement_filter_order,
             "voltage_limit": loop.voltage_limit,
             "controller": loop.controller,
+            "catch": asdict(loop.catch),
         }
     )
 
@@ -159,6 +160,7 @@ def summarize_run(scenario: Scenario, result: RunResult) -> dict:
             "dropped_samples": stats.sensor[1],
             "rejected_samples": stats.sensor[2],
             "stuck_samples": stats.sensor[3],
+            "catch_samples": result.catch_samples,
             "ms_per_sample": result.ms_per_sample,
             "real_time_ratio": (loop.dt * 1e3) / result.ms_per_sample if result.ms_per_sample > 0 else None,
             "samples": result.n,

@@ -104,6 +104,52 @@ def excitation_data(params: ArmParams, dt: float, voltages: np.ndarray) -> np.nd
 
 
 @dataclass(frozen=True)
+class CatchConfig:
+    """The catch: a velocity brake that acts only when the arm runs away (beyond the paper).
+
+    Why: the inverse controller is a feedforward of the reference, and the arm with a constant
+    voltage is bistable. A damped pendulum driven by a constant torque has, beside its
+    equilibrium, a running solution (the arm spinning at about V / (B + Kt Ke / Ra)) as soon as
+    the torque exceeds a threshold of the order of 4 / pi times the normalized damping times
+    m g d (about 0.4 m g d with Table I's damping at 1 kg), and the hold voltage at 1 rad is
+    0.84 m g d. After a large load drop the 2 kg model's voltage throws the arm over the top, and
+    no later feedforward voltage needs to stop it: the arm stays in the spin until a reversal of
+    the reference happens to brake it (measured: caught in 2 of 5 seeds at 1 kg without the catch).
+
+    When the measured speed differs from the reference model's by more than ``speed`` (rad/s,
+    backward differences) for ``confirm`` samples in a row with the same sign (a single spike of
+    the sensor gives two opposite signs), the controller adds ``-gain * (speed error)`` to its
+    voltage until the speed error falls below ``release * speed``. When a catch starts, every row
+    in the identifier's window has its weight multiplied by ``discount``: the model that let the
+    arm run away is old news (rows pushed afterwards weigh 1). With ``learn`` false the rows whose
+    lags or target hold a braking sample also stay out of the window. Measured at 1 kg over seeds
+    0-9 (README): every seed caught and tracking again (recovery 60 s in 8 of 10 with ``learn``,
+    4 of 10 without). In tracking the speed error stays far below ``speed`` and the catch never
+    acts (the nominal, 3 kg and 4 kg runs are bit-identical with and without it). ``speed = 0``
+    turns it off (the paper's pure inverse, and the paper preset).
+    """
+
+    speed: float = 2.0
+    gain: float = 10.0
+    confirm: int = 3
+    release: float = 0.5
+    learn: bool = True
+    discount: float = 0.05
+
+    def __post_init__(self):
+        if not (math.isfinite(self.speed) and self.speed >= 0):
+            raise ValueError(f"catch.speed must be a finite number >= 0 rad/s, got {self.speed!r}")
+        if not (math.isfinite(self.gain) and self.gain >= 0):
+            raise ValueError(f"catch.gain must be a finite number >= 0 V s/rad, got {self.gain!r}")
+        if not (isinstance(self.confirm, int) and 1 <= self.confirm <= 1000):
+            raise ValueError(f"catch.confirm must be an integer in [1, 1000], got {self.confirm!r}")
+        if not (0 <= self.release <= 1):
+            raise ValueError(f"catch.release must be in [0, 1], got {self.release!r}")
+        if not (0 <= self.discount <= 1):
+            raise ValueError(f"catch.discount must be in [0, 1], got {self.discount!r}")
+
+
+@dataclass(frozen=True)
 class FaultConfig:
     """Sensor faults injected into the measurement (for robustness studies; off by default).
 
@@ -198,6 +244,8 @@ class LoopConfig:
         u = f(yr...) + Kp (yr - y) + Kd (dyr - dy) with backward-difference rates (beyond the
         paper; (0, 0) is the paper's pure inverse feedforward). The identifier learns from the
         voltage actually applied, so it still identifies the plant's inverse.
+    catch : CatchConfig
+        The velocity brake for a runaway arm (fuzzy controller only; ``speed = 0``: off).
     angle_bound : float
         |theta| beyond which the plant is declared diverged (rad).
     faults : FaultConfig
@@ -239,6 +287,7 @@ class LoopConfig:
     controller: str = "fuzzy"
     pid_gains: tuple = (5.0, 20.0, 5.0)
     feedback_gains: tuple = (0.0, 0.0)
+    catch: CatchConfig = field(default_factory=CatchConfig)
     angle_bound: float = 1e4
     faults: FaultConfig = field(default_factory=FaultConfig)
     sensor_max_jump: float = 1.0
@@ -287,6 +336,7 @@ class RunResult:
     log_every: int = 1
     stats: object = None
     timeseries: object = None
+    catch_samples: int = 0
 
     @property
     def n(self) -> int:
@@ -347,14 +397,29 @@ class _Window:
     def __init__(self, size: int, n_inputs: int):
         self.X = np.zeros((size, n_inputs))
         self.t = np.zeros(size)
+        self.w = np.ones(size)
         self.count = 0
         self.size = size
+        self.discounted = False
 
     def push(self, x: np.ndarray, target: float) -> None:
         i = self.count % self.size
         self.X[i] = x
         self.t[i] = target
+        self.w[i] = 1.0
         self.count += 1
+
+    def discount(self, factor: float) -> None:
+        """Multiply the weight of every row held now by ``factor`` (rows pushed later weigh 1)."""
+        self.w *= factor
+        self.discounted = True
+
+    def weights(self) -> np.ndarray | None:
+        """Each row's own weight, in :meth:`view`'s order (None while every row weighs 1)."""
+        if not self.discounted:
+            return None
+        n = min(self.count, self.size)
+        return self.w[:n]
 
     def view(self) -> tuple[np.ndarray, np.ndarray]:
         n = min(self.count, self.size)
@@ -504,6 +569,10 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None, log=None, o
     status, status_sample, reason = "complete", None, ""
     integ = 0.0
     prev_err = 0.0
+    catching = False  # the catch (see CatchConfig) is braking the arm
+    catch_run = 0  # consecutive samples with the speed error beyond the catch threshold, signed
+    since_catch = math.inf  # samples since the catch last braked
+    catch_samples = 0
     loop_start = time.perf_counter()
     k = 0
     for k in range(n):
@@ -551,11 +620,16 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None, log=None, o
             if filter_y is not None:
                 yf_h[i] = filter_y.step(y)
             lags_valid = all(valid_h[i - j] for j in spec.y_lags)
+            if not config.catch.learn and since_catch <= spec.max_lag + lead:
+                lags_valid = False  # the row or its target holds a braking sample
             if config.generations_per_sample > 0 and k >= spec.first_row + 1 and lags_valid:
                 row = regressor_rows(yf_h, uf_h, i, spec, dt)
                 window.push(ident.scaling.apply(row), uf_h[i - lead])
                 Xw, tw = window.view()
                 weights = None if decay is None else decay[window.ages()]
+                own = window.weights()
+                if own is not None:
+                    weights = own if weights is None else weights * own
                 if anchor is not None:
                     Xw = np.concatenate([Xw, anchor[0]])
                     tw = np.concatenate([tw, anchor[1]])
@@ -582,6 +656,26 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None, log=None, o
                 err = yr_h[i] - y
                 derr = (err - (yr_h[i - 1] - y_h[i - 1])) / dt if k > 0 else 0.0
                 u_cmd += fb_kp * err + fb_kd * derr
+            catch = config.catch
+            if catch.speed > 0 and k > 0 and valid_h[i] and valid_h[i - 1]:
+                speed_err = ((y - y_h[i - 1]) - (yr_h[i] - yr_h[i - 1])) / dt
+                if abs(speed_err) > catch.speed:
+                    sign = 1 if speed_err > 0 else -1
+                    catch_run = catch_run + sign if catch_run * sign > 0 else sign
+                    if not catching and abs(catch_run) >= catch.confirm:
+                        catching = True
+                        if catch.discount != 1.0:
+                            window.discount(catch.discount)
+                else:
+                    catch_run = 0
+                    if abs(speed_err) < catch.release * catch.speed:
+                        catching = False
+            if catching:
+                u_cmd -= catch.gain * speed_err
+                since_catch = 0
+                catch_samples += 1
+            else:
+                since_catch += 1
         elif config.controller == "pid":
             kp, ki, kd = config.pid_gains
             err = yr_h[i] - y
@@ -633,4 +727,5 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None, log=None, o
         seconds=time.perf_counter() - started,
         loop_seconds=loop_seconds,
         warm_start=warm_info,
+        catch_samples=catch_samples,
     )

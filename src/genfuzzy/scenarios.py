@@ -15,7 +15,7 @@ from pathlib import Path
 
 from .genetic import GAConfig
 from .identification import NUMERIC_SETTINGS, IdentifierConfig, RegressorSpec
-from .loop import Disturbance, ExcitationConfig, FaultConfig, LoopConfig
+from .loop import CatchConfig, Disturbance, ExcitationConfig, FaultConfig, LoopConfig
 from .plant import ArmParams
 from .reference import ReferenceConfig
 
@@ -45,7 +45,18 @@ TOP_LEVEL_KEYS = {
     "max_invalid_samples": 100,
     "log_every": None,
 }
-TABLES = ("plant", "reference", "disturbance", "identifier", "ga", "excitation", "pid", "feedback", "faults")
+TABLES = (
+    "plant",
+    "reference",
+    "disturbance",
+    "identifier",
+    "ga",
+    "excitation",
+    "pid",
+    "feedback",
+    "catch",
+    "faults",
+)
 FAULT_KEYS = {"dropout_rate": 0.0, "spike_rate": 0.0, "spike_size": 0.5, "stuck_at": None, "stuck_for": 0.0}
 IDENTIFIER_KEYS = {
     "preset": "default",
@@ -77,6 +88,8 @@ IDENTIFIER_KEYS = {
 }
 PID_KEYS = {"kp": 5.0, "ki": 20.0, "kd": 5.0}  # grid-tuned at 2 kg, see README
 FEEDBACK_KEYS = {"kp": 0.0, "kd": 0.0}
+#: The catch (genfuzzy.loop.CatchConfig); the paper preset turns it off (speed 0).
+CATCH_KEYS = {"speed": 2.0, "gain": 10.0, "confirm": 3, "release": 0.5, "learn": True, "discount": 0.05}
 CONTROLLERS = ("fuzzy", "pid", "exact")
 #: Largest value accepted for any plant parameter (SI units): beyond it nothing physical is left.
 PLANT_MAX = 1e6
@@ -354,6 +367,20 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
     for key, value in fb.items():
         _number(f"feedback.{key}", value, low=0, high=1e6)
 
+    catch_data = data.get("catch", {})
+    _check_keys("catch", catch_data, CATCH_KEYS)
+    catch_values = {**CATCH_KEYS, **({"speed": 0.0} if preset == "paper" else {}), **catch_data}
+    if not isinstance(catch_values["learn"], bool):
+        raise ValueError(f"catch.learn must be true or false, got {catch_values['learn']!r}")
+    catch = CatchConfig(
+        speed=float(_number("catch.speed", catch_values["speed"], low=0, high=1e3)),
+        gain=float(_number("catch.gain", catch_values["gain"], low=0, high=1e4)),
+        confirm=int(_number("catch.confirm", catch_values["confirm"], low=1, high=1000, integer=True)),
+        release=float(_number("catch.release", catch_values["release"], low=0, high=1)),
+        learn=catch_values["learn"],
+        discount=float(_number("catch.discount", catch_values["discount"], low=0, high=1)),
+    )
+
     dist_list = data.get("disturbance", [])
     if isinstance(dist_list, dict):
         dist_list = [dist_list]
@@ -425,6 +452,7 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
         controller=controller,
         pid_gains=(float(pid["kp"]), float(pid["ki"]), float(pid["kd"])),
         feedback_gains=(float(fb["kp"]), float(fb["kd"])),
+        catch=catch,
         faults=FaultConfig(
             **{k: (None if v is None else float(v)) for k, v in {**FAULT_KEYS, **fault_data}.items()}
         ),
