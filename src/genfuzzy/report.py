@@ -15,6 +15,7 @@ COLUMNS = (
     ("recovery_time_s", "recovery (s)"),
     ("max_abs_voltage", "max abs V"),
     ("unfired_samples", "unfired"),
+    ("catch_samples", "caught"),
     ("ms_per_sample", "ms/sample"),
     ("status", "status"),
 )
@@ -120,7 +121,15 @@ def write_paper_report(out_dir, data: dict, scenarios: dict, seeds) -> Path:
                 if f.exists():
                     lines.append(f"![identification {name} {suffix}]({f.name})")
             lines.append("")
-    lines += ["## Control (Figs. 10-16)", "", metrics_table(data["scenarios"]), ""]
+    lines += [
+        "## Control (Figs. 10-16)",
+        "",
+        "`caught`: samples on which the catch (a velocity brake for a runaway arm, beyond the paper;"
+        " README) acted; 0 means the run is the paper's pure inverse control throughout.",
+        "",
+        metrics_table(data["scenarios"]),
+        "",
+    ]
     if len(seeds) > 1:
         lines += [
             "### Over seeds (median / worst)",
