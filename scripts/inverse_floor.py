@@ -75,7 +75,9 @@ def floor(mass: float, lags: int, lead: int) -> dict:
     _, yr = reference_trajectory(ref, DT, n + lead - 1)
     derivs = reference_derivatives(ref, DT, n)
     y_ex, u_ex = closed_loop(params, n, lambda k: _exact_inverse_voltage(params, derivs[k]))
-    spec = RegressorSpec(y_lags=tuple(range(lags)), u_lags=(), coordinates="differences", wrap=True, lead=lead)
+    spec = RegressorSpec(
+        y_lags=tuple(range(lags)), u_lags=(), coordinates="differences", wrap=True, lead=lead
+    )
     k = np.arange(lags, n)
     X = regressor_rows(y_ex, u_ex, k, spec, DT)
     target = u_ex[k - lead]
@@ -112,7 +114,9 @@ def main(argv=None) -> int:
     masses = [float(m) for m in args.masses.split(",")]
     configs = [(4, 1), (4, 2), (4, 3), (6, 3), (8, 4)]  # (lags, lead); genfuzzy's default is (4, 2)
     rows = []
-    print("| mass (kg) | lags | lead | voltage fit RMSE (V) | tracking RMSE, last period (rad) | exact inverse (rad) |")
+    print(
+        "| mass (kg) | lags | lead | voltage fit RMSE (V) | tracking RMSE, last period (rad) | exact inverse (rad) |"
+    )
     print("|---|---|---|---|---|---|")
     for mass in masses:
         for lags, lead in configs:

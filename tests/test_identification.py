@@ -251,3 +251,25 @@ def test_best_system_fast_path_equals_the_validating_constructor(consequent):
     ident.state = GAState(**{**_fields(result.state), "genes": bad})
     with pytest.raises(ValueError, match="widths must be positive"):
         ident.best_system()
+
+
+@pytest.mark.parametrize("consequent", ["linear", "constant"])
+def test_best_output_equals_the_best_systems_evaluation(consequent):
+    """The online controller's query without building the system: bit for bit the system's
+    output and unfired flag, on the data's rows and on rows far outside every rule."""
+    from genfuzzy.identification import Identifier
+
+    cfg = IdentifierConfig(consequent=consequent)
+    X, t = _data(cfg.regressor)
+    result = identify(X, t, cfg, 5, 3, snapshot_at=())
+    ident = Identifier(cfg, result.scaling, result.state)
+    system = ident.best_system()
+    far = X[:5] + 1e3 * np.abs(X[:5]).max()
+    rows = np.concatenate([X[:200], far])
+    unfired_seen = False
+    for x in rows:
+        want, want_unfired = system.evaluate(x[None, :], return_unfired=True)
+        got, got_unfired = ident.best_output(ident.scaling.apply(x))
+        assert got == float(want[0]) and got_unfired == bool(want_unfired[0])
+        unfired_seen |= got_unfired
+    assert unfired_seen

@@ -30,7 +30,7 @@ import numpy as np
 from . import fuzzy
 from ._hybrid import fit_linear, fit_outputs
 from .genetic import GAConfig, GAState, ask, init_state, reevaluate, tell
-from .tsk import LinearFuzzySystem, decode_linear, encode_linear, n_genes_linear
+from .tsk import LinearFuzzySystem, decode_linear, encode_linear, evaluate_linear, n_genes_linear
 
 __all__ = [
     "RegressorSpec",
@@ -584,6 +584,21 @@ class Identifier:
             cost_c, children, _ = evaluate_genes(children, Xn, t, cfg, weights, prior)
         self.state = tell(state, children, cost_c, cfg.ga)
         return 0
+
+    def best_output(self, xn: np.ndarray) -> tuple[float, bool]:
+        """The best chromosome's output at one normalized row ``xn`` (n,), and whether no rule fired.
+
+        The same compiled evaluation as ``best_system().evaluate(x)`` for the physical row x with
+        ``scaling.apply(x) == xn`` (bit for bit, tested), without building the system: the online
+        controller's query every sample.
+        """
+        c, w, y, a = self.config.decode(self.state.best_genes)
+        row = np.ascontiguousarray(xn, dtype=np.float64)[None, :]
+        if a is not None:
+            out, unfired = evaluate_linear(c[None], w[None], y[None], a[None], row, return_unfired=True)
+            return float(out[0, 0]), bool(unfired[0, 0])
+        out, unfired = fuzzy.evaluate_population(c, w, y, row, return_unfired=True)
+        return float(out[0]), bool(unfired[0])
 
     def best_system(self) -> fuzzy.FuzzySystem:
         """The fuzzy system of the best chromosome (built every online sample).

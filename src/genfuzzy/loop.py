@@ -528,8 +528,9 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None, log=None, o
         if config.anchor_rows > 0 and ident.config.linear:
             ia = np.linspace(0, te.size - 1, min(config.anchor_rows, te.size)).round().astype(np.int64)
             anchor = (Xe[ia], te[ia])
-        system = ident.best_system()
+        system = None  # the controller's FuzzySystem, built only for an observer
         if observer is not None:
+            system = ident.best_system()
             observer.on_warm_start(system, warm_info)
         # Filtered histories for the identifier's rows (the raw ones when the filter is off).
         if config.measurement_filter > 0:
@@ -638,7 +639,8 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None, log=None, o
                 if Xw.shape[0] >= min(config.window, 4 * spec.n_inputs):
                     for g in range(config.generations_per_sample):
                         ident.generation(Xw, tw, ga_rng, moved=(g == 0), weights=weights, prior=prior)
-                    system = ident.best_system()
+                    if observer is not None:
+                        system = ident.best_system()
                     if prior is not None and config.prior_time_constant > 0:
                         _, _, yb, ab = ident.config.decode(ident.state.best_genes)
                         gain = min(1.0, dt / config.prior_time_constant)
@@ -648,9 +650,8 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None, log=None, o
                         )
                 out_cost[k] = ident.state.best_cost
             xq = regressor_rows(yr_h, u_h, i + lead, spec, dt)
-            value, unfired = system.evaluate(xq[None, :], return_unfired=True)
-            u_cmd = float(value[0])
-            out_unfired[k] = bool(unfired[0])
+            xqn = ident.scaling.apply(xq)
+            u_cmd, out_unfired[k] = ident.best_output(xqn)
             fb_kp, fb_kd = config.feedback_gains
             if fb_kp or fb_kd:
                 err = yr_h[i] - y
@@ -708,7 +709,7 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None, log=None, o
         if callback is not None:
             callback(k, n)
         if observer is not None and fuzzy_ctrl:
-            observer.on_sample(k, tk, system, ident.scaling.apply(xq))
+            observer.on_sample(k, tk, system, xqn)
         if stop is not None:
             why = stop()
             if why:
