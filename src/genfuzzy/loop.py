@@ -114,7 +114,7 @@ class CatchConfig:
     m g d (about 0.4 m g d with Table I's damping at 1 kg), and the hold voltage at 1 rad is
     0.84 m g d. After a large load drop the 2 kg model's voltage throws the arm over the top, and
     no later feedforward voltage needs to stop it: the arm stays in the spin until a reversal of
-    the reference happens to brake it (measured: caught in 2 of 5 seeds at 1 kg without the catch).
+    the reference happens to brake it (measured at 1 kg without the catch: caught again in 3 of 5 seeds, one late).
 
     When the measured speed differs from the reference model's by more than ``speed`` (rad/s,
     backward differences) for ``confirm`` samples in a row with the same sign (a single spike of
