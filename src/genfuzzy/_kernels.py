@@ -104,8 +104,26 @@ def _sign_bits_python(x):
     return struct.unpack("<q", struct.pack("<d", x))[0]
 
 
+#: Samples per explicit vector step of the 4- and 6-input block kernels (one 512-bit register).
+LANES = 8
+
+
+def _fire_lanes_python(xs, k, nv, dv, y_rule, cs, hs):
+    for j in range(k, k + LANES):
+        v = 1.0
+        neg = False
+        for xi, ci, hi in zip(xs, cs, hs):
+            t = 1.0 - abs(xi[j] - ci) * hi
+            v *= t
+            neg |= _sign_bits_python(t) < 0
+        v = 0.0 if neg else v
+        nv[j] += y_rule * v
+        dv[j] += v
+
+
 if HAVE_NUMBA:
     from llvmlite import ir as _llvm_ir
+    from numba.core import cgutils as _cgutils
     from numba.core import types as _nb_types
     from numba.extending import intrinsic as _intrinsic
 
@@ -118,8 +136,67 @@ if HAVE_NUMBA:
 
         return _nb_types.int64(_nb_types.float64), codegen
 
+    @_intrinsic
+    def _fire_lanes(typingctx, xs, k, nv, dv, y_rule, cs, hs):
+        """One explicit ``LANES``-wide step of the block kernels, samples k .. k + LANES - 1:
+
+        ``t_i = 1 - |x_i - c_i| * h_i`` per input, ``v = (..(t_0 t_1) ..) t_{m-1}`` in input order,
+        ``v = 0`` where the OR of the sign bits of the t_i is set, then ``nv += y_rule * v`` and
+        ``dv += v``. xs: tuple of m 1-D C-contiguous input rows, cs, hs: tuples of m floats, nv, dv:
+        1-D C-contiguous. The same IEEE operations as the scalar loop (no fast-math flags, so no
+        contraction), written as <LANES x double> because numba's loop vectorizer stops at 256-bit
+        vectors on this CPU (LLVM's prefer-256-bit tuning) while 512-bit registers are legal.
+        """
+        m = len(xs)
+        if not (isinstance(xs, _nb_types.BaseTuple) and isinstance(cs, _nb_types.BaseTuple)):
+            return None
+        if len(cs) != m or len(hs) != m:
+            return None
+        if any(not (isinstance(a, _nb_types.Array) and a.ndim == 1 and a.layout == "C") for a in (*xs, nv, dv)):
+            return None
+        sig = _nb_types.void(xs, k, nv, dv, y_rule, cs, hs)
+
+        def codegen(context, builder, signature, args):
+            xs_v, k_v, nv_v, dv_v, y_v, cs_v, hs_v = args
+            vt = _llvm_ir.VectorType(_llvm_ir.DoubleType(), LANES)
+            it = _llvm_ir.VectorType(_llvm_ir.IntType(64), LANES)
+            zeros32 = _llvm_ir.Constant(_llvm_ir.VectorType(_llvm_ir.IntType(32), LANES), [0] * LANES)
+            fabs = _cgutils.get_or_insert_function(
+                builder.module, _llvm_ir.FunctionType(vt, [vt]), f"llvm.fabs.v{LANES}f64"
+            )
+
+            def lanes(aryty, val):
+                data = context.make_array(aryty)(context, builder, val).data
+                return builder.bitcast(builder.gep(data, [k_v]), vt.as_pointer())
+
+            def splat(s):
+                u = builder.insert_element(
+                    _llvm_ir.Constant(vt, _llvm_ir.Undefined), s, _llvm_ir.Constant(_llvm_ir.IntType(32), 0)
+                )
+                return builder.shuffle_vector(u, _llvm_ir.Constant(vt, _llvm_ir.Undefined), zeros32)
+
+            one = _llvm_ir.Constant(vt, [1.0] * LANES)
+            prod = bits = None
+            for i in range(m):
+                x = builder.load(lanes(signature.args[0][i], builder.extract_value(xs_v, i)), align=8)
+                a = builder.call(fabs, [builder.fsub(x, splat(builder.extract_value(cs_v, i)))])
+                t = builder.fsub(one, builder.fmul(a, splat(builder.extract_value(hs_v, i))))
+                b = builder.bitcast(t, it)
+                prod = t if prod is None else builder.fmul(prod, t)
+                bits = b if bits is None else builder.or_(bits, b)
+            ok = builder.icmp_signed(">=", bits, _llvm_ir.Constant(it, [0] * LANES))
+            v = builder.select(ok, prod, _llvm_ir.Constant(vt, [0.0] * LANES))
+            pn = lanes(signature.args[2], nv_v)
+            builder.store(builder.fadd(builder.load(pn, align=8), builder.fmul(splat(y_v), v)), pn, align=8)
+            pd = lanes(signature.args[3], dv_v)
+            builder.store(builder.fadd(builder.load(pd, align=8), v), pd, align=8)
+            return context.get_dummy_value()
+
+        return sig, codegen
+
 else:  # pragma: no cover
     _sign_bits = _sign_bits_python
+    _fire_lanes = _fire_lanes_python
 
 
 # ----------------------------------------------------------------------------------------------
@@ -262,8 +339,8 @@ def _block_layout(x, block, n_pad):
 
 @_njit
 def _block_size(N):
-    """BLOCK, or N rounded up to a multiple of 4 when smaller (one block, little padding)."""
-    return min(BLOCK, 4 * ((N + 3) // 4))
+    """BLOCK, or N rounded up to a multiple of LANES when smaller (one block, little padding)."""
+    return min(BLOCK, LANES * ((N + LANES - 1) // LANES))
 
 
 @_njit(inline="always")
@@ -332,29 +409,18 @@ def _blocks4(y, xb, lo, hi, num, den, cT, hT, g, active, f):
     nb, _, block = xb.shape
     for b in range(nb):
         n_active = _active_rules(b, lo, hi, cT, hT, g, active)
-        x0 = xb[b, 0]
-        x1 = xb[b, 1]
-        x2 = xb[b, 2]
-        x3 = xb[b, 3]
+        xs = (xb[b, 0], xb[b, 1], xb[b, 2], xb[b, 3])
         nv = num[b * block : (b + 1) * block]
         dv = den[b * block : (b + 1) * block]
         nv[:] = 0.0
         dv[:] = 0.0
         for q in range(n_active):
             L = active[q]
+            cs = (cT[0, L], cT[1, L], cT[2, L], cT[3, L])
+            hs = (hT[0, L], hT[1, L], hT[2, L], hT[3, L])
             yL = y[L]
-            c0, h0, c1, h1 = cT[0, L], hT[0, L], cT[1, L], hT[1, L]
-            c2, h2, c3, h3 = cT[2, L], hT[2, L], cT[3, L], hT[3, L]
-            for k in range(block):
-                t0 = 1.0 - abs(x0[k] - c0) * h0
-                t1 = 1.0 - abs(x1[k] - c1) * h1
-                t2 = 1.0 - abs(x2[k] - c2) * h2
-                t3 = 1.0 - abs(x3[k] - c3) * h3
-                v = ((t0 * t1) * t2) * t3
-                neg = _sign_bits(t0) | _sign_bits(t1) | _sign_bits(t2) | _sign_bits(t3)
-                v = v if neg >= 0 else 0.0
-                nv[k] += yL * v
-                dv[k] += v
+            for k in range(0, block, LANES):
+                _fire_lanes(xs, k, nv, dv, yL, cs, hs)
 
 
 @_njit
@@ -362,41 +428,18 @@ def _blocks6(y, xb, lo, hi, num, den, cT, hT, g, active, f):
     nb, _, block = xb.shape
     for b in range(nb):
         n_active = _active_rules(b, lo, hi, cT, hT, g, active)
-        x0 = xb[b, 0]
-        x1 = xb[b, 1]
-        x2 = xb[b, 2]
-        x3 = xb[b, 3]
-        x4 = xb[b, 4]
-        x5 = xb[b, 5]
+        xs = (xb[b, 0], xb[b, 1], xb[b, 2], xb[b, 3], xb[b, 4], xb[b, 5])
         nv = num[b * block : (b + 1) * block]
         dv = den[b * block : (b + 1) * block]
         nv[:] = 0.0
         dv[:] = 0.0
         for q in range(n_active):
             L = active[q]
+            cs = (cT[0, L], cT[1, L], cT[2, L], cT[3, L], cT[4, L], cT[5, L])
+            hs = (hT[0, L], hT[1, L], hT[2, L], hT[3, L], hT[4, L], hT[5, L])
             yL = y[L]
-            c0, h0, c1, h1 = cT[0, L], hT[0, L], cT[1, L], hT[1, L]
-            c2, h2, c3, h3 = cT[2, L], hT[2, L], cT[3, L], hT[3, L]
-            c4, h4, c5, h5 = cT[4, L], hT[4, L], cT[5, L], hT[5, L]
-            for k in range(block):
-                t0 = 1.0 - abs(x0[k] - c0) * h0
-                t1 = 1.0 - abs(x1[k] - c1) * h1
-                t2 = 1.0 - abs(x2[k] - c2) * h2
-                t3 = 1.0 - abs(x3[k] - c3) * h3
-                t4 = 1.0 - abs(x4[k] - c4) * h4
-                t5 = 1.0 - abs(x5[k] - c5) * h5
-                v = ((((t0 * t1) * t2) * t3) * t4) * t5
-                neg = (
-                    _sign_bits(t0)
-                    | _sign_bits(t1)
-                    | _sign_bits(t2)
-                    | _sign_bits(t3)
-                    | _sign_bits(t4)
-                    | _sign_bits(t5)
-                )
-                v = v if neg >= 0 else 0.0
-                nv[k] += yL * v
-                dv[k] += v
+            for k in range(0, block, LANES):
+                _fire_lanes(xs, k, nv, dv, yL, cs, hs)
 
 
 @_njit
