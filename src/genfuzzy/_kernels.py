@@ -112,7 +112,7 @@ def _fire_lanes_python(xs, k, nv, dv, y_rule, cs, hs):
     for j in range(k, k + LANES):
         v = 1.0
         neg = False
-        for xi, ci, hi in zip(xs, cs, hs):
+        for xi, ci, hi in zip(xs, cs, hs, strict=True):
             t = 1.0 - abs(xi[j] - ci) * hi
             v *= t
             neg |= _sign_bits_python(t) < 0
@@ -152,7 +152,9 @@ if HAVE_NUMBA:
             return None
         if len(cs) != m or len(hs) != m:
             return None
-        if any(not (isinstance(a, _nb_types.Array) and a.ndim == 1 and a.layout == "C") for a in (*xs, nv, dv)):
+        if any(
+            not (isinstance(a, _nb_types.Array) and a.ndim == 1 and a.layout == "C") for a in (*xs, nv, dv)
+        ):
             return None
         sig = _nb_types.void(xs, k, nv, dv, y_rule, cs, hs)
 
