@@ -35,6 +35,9 @@ from ._kernels import HAVE_NUMBA  # one switch for every compiled path (GENFUZZY
 
 if HAVE_NUMBA:
     import numba
+    from llvmlite import ir as _llvm_ir
+    from numba.core import types as _nb_types
+    from numba.extending import intrinsic as _intrinsic
 
 __all__ = [
     "GAConfig",
@@ -638,6 +641,126 @@ if HAVE_NUMBA:
         return idx
 
 
+# --------------------------------------------------------------------------------------------------
+# Uniform draws of NumPy's default generator (PCG64), compiled: the same numbers, the same state after.
+#
+# ``rng.random(n)`` calls PCG64's ``next_double`` through a function pointer once per number and is
+# bound by the latency of the 128-bit LCG step (about 2.7 ns a number here). The step is affine,
+# ``s -> M s + inc (mod 2**128)``, so four interleaved streams advanced by its fourth power draw
+# numbers 4q, 4q + 1, 4q + 2, 4q + 3 independently (1.3 ns a number, bound by the multiplier port);
+# the output function (XSL-RR, then ``(x >> 11) * 2**-53``) is NumPy's, so the numbers are the same
+# bit for bit, and the generator is left in the state ``rng.random(n)`` leaves it in.
+
+_PCG_MULT = 0x2360ED051FC65DA44385DF649FCCF645  # PCG_DEFAULT_MULTIPLIER_128 (NumPy's pcg64.h)
+_U64 = (1 << 64) - 1
+_FAST_UNIFORM_MIN = 256  # below this the state round trip (about 2 us) costs more than it saves
+
+
+def _uniform(rng: np.random.Generator, shape) -> np.ndarray:
+    """``rng.random(shape)``: the same numbers and the same generator state afterwards."""
+    bg = rng.bit_generator
+    size = int(np.prod(shape))
+    if not HAVE_NUMBA or type(bg) is not np.random.PCG64 or size < _FAST_UNIFORM_MIN:
+        return rng.random(shape)
+    out = np.empty(size)
+    with bg.lock:
+        st = bg.state
+        s, inc = st["state"]["state"], st["state"]["inc"]
+        hi, lo = _pcg64_fill(
+            out,
+            np.uint64(s >> 64),
+            np.uint64(s & _U64),
+            np.uint64(inc >> 64),
+            np.uint64(inc & _U64),
+            np.uint64(_PCG_MULT >> 64),
+            np.uint64(_PCG_MULT & _U64),
+        )
+        st["state"]["state"] = (int(hi) << 64) | int(lo)
+        bg.state = st
+    return out.reshape(shape)
+
+
+if HAVE_NUMBA:
+
+    @_intrinsic
+    def _u128_muladd(typingctx, ah, al, bh, bl, ch, cl):
+        """``a * b + c mod 2**128`` of 128-bit numbers given as (high, low) uint64 halves."""
+        u64 = _nb_types.uint64
+        sig = _nb_types.UniTuple(u64, 2)(u64, u64, u64, u64, u64, u64)
+
+        def codegen(context, builder, signature, args):
+            i128 = _llvm_ir.IntType(128)
+            s64 = _llvm_ir.Constant(i128, 64)
+
+            def join(h, lo):
+                return builder.or_(builder.shl(builder.zext(h, i128), s64), builder.zext(lo, i128))
+
+            r = builder.add(
+                builder.mul(join(args[0], args[1]), join(args[2], args[3])), join(args[4], args[5])
+            )
+            hi = builder.trunc(builder.lshr(r, s64), _llvm_ir.IntType(64))
+            return context.make_tuple(
+                builder, signature.return_type, [hi, builder.trunc(r, _llvm_ir.IntType(64))]
+            )
+
+        return sig, codegen
+
+    @_intrinsic
+    def _pcg_double(typingctx, h, lo):
+        """NumPy's ``pcg64_next_double`` of a stepped state: XSL-RR output, ``(x >> 11) * 2**-53``."""
+        sig = _nb_types.float64(_nb_types.uint64, _nb_types.uint64)
+
+        def codegen(context, builder, signature, args):
+            i64 = _llvm_ir.IntType(64)
+            hv, lv = args
+            x = builder.xor(hv, lv)
+            rot = builder.lshr(hv, _llvm_ir.Constant(i64, 58))
+            left = builder.and_(builder.sub(_llvm_ir.Constant(i64, 0), rot), _llvm_ir.Constant(i64, 63))
+            r = builder.or_(builder.lshr(x, rot), builder.shl(x, left))
+            d = builder.uitofp(builder.lshr(r, _llvm_ir.Constant(i64, 11)), _llvm_ir.DoubleType())
+            return builder.fmul(d, _llvm_ir.Constant(_llvm_ir.DoubleType(), 1.0 / 9007199254740992.0))
+
+        return sig, codegen
+
+    @numba.njit(cache=True)
+    def _pcg64_fill(out, sh, sl, ih, il, mh, ml):
+        """Fill ``out`` with the next uniform doubles of the PCG64 state s (increment inc, multiplier
+        m; all as (high, low) halves); returns the state after the last draw."""
+        z = np.uint64(0)
+        a2h, a2l = _u128_muladd(mh, ml, mh, ml, z, z)  # two steps: s -> a2 s + b2
+        b2h, b2l = _u128_muladd(mh, ml, ih, il, ih, il)
+        a4h, a4l = _u128_muladd(a2h, a2l, a2h, a2l, z, z)  # four steps: s -> a4 s + b4
+        b4h, b4l = _u128_muladd(a2h, a2l, b2h, b2l, b2h, b2l)
+        s0h, s0l = _u128_muladd(mh, ml, sh, sl, ih, il)  # the states of draws 0, 1, 2, 3
+        s1h, s1l = _u128_muladd(mh, ml, s0h, s0l, ih, il)
+        s2h, s2l = _u128_muladd(mh, ml, s1h, s1l, ih, il)
+        s3h, s3l = _u128_muladd(mh, ml, s2h, s2l, ih, il)
+        n = out.shape[0]
+        lh, ll = sh, sl  # the state of the last draw
+        k = 0
+        while k + 4 <= n:
+            out[k] = _pcg_double(s0h, s0l)
+            out[k + 1] = _pcg_double(s1h, s1l)
+            out[k + 2] = _pcg_double(s2h, s2l)
+            out[k + 3] = _pcg_double(s3h, s3l)
+            lh, ll = s3h, s3l
+            s0h, s0l = _u128_muladd(a4h, a4l, s0h, s0l, b4h, b4l)
+            s1h, s1l = _u128_muladd(a4h, a4l, s1h, s1l, b4h, b4l)
+            s2h, s2l = _u128_muladd(a4h, a4l, s2h, s2l, b4h, b4l)
+            s3h, s3l = _u128_muladd(a4h, a4l, s3h, s3l, b4h, b4l)
+            k += 4
+        if k < n:
+            out[k] = _pcg_double(s0h, s0l)
+            lh, ll = s0h, s0l
+        if k + 1 < n:
+            out[k + 1] = _pcg_double(s1h, s1l)
+            lh, ll = s1h, s1l
+        if k + 2 < n:
+            out[k + 2] = _pcg_double(s2h, s2l)
+            lh, ll = s2h, s2l
+        return lh, ll
+
+
 def ask(state: GAState, config: GAConfig, rng: np.random.Generator) -> np.ndarray:
     """Children of the current population, shape (P - elite, G). Does not modify ``state``.
 
@@ -658,7 +781,7 @@ def ask(state: GAState, config: GAConfig, rng: np.random.Generator) -> np.ndarra
     parents = _select_fast(state.cost, 2 * n, config, rng)
     shape = {"gene": (n, n_genes), "child": (n, 1), "generation": (1, 1)}[config.alpha_per]
     # rng.uniform(low, high) is low + (high - low) * rng.random(): the same draws, the same values.
-    u = rng.random(shape)
+    u = _uniform(rng, shape)
     noise = _noise(config.mutation_distribution, rng)
     if config.mutation_per == "child":
         hits = np.flatnonzero(rng.random(n) < config.mutation_rate)
