@@ -639,3 +639,26 @@ def test_compiled_uniform_falls_back_for_other_bit_generators():
         rng_a, rng_b = np.random.Generator(bit_generator(4)), np.random.Generator(bit_generator(4))
         np.testing.assert_array_equal(genetic._uniform(rng_a, (3, 400)), rng_b.random((3, 400)))
         np.testing.assert_array_equal(rng_a.random(9), rng_b.random(9))
+
+
+@pytest.mark.parametrize("population, elite, n_genes", [(11, 2, 37), (5, 4, 1), (50, 10, 780), (7, 1, 300)])
+@pytest.mark.parametrize("alpha_per", ["gene", "child", "generation"])
+@pytest.mark.parametrize("bounded", [False, True])
+def test_compiled_ask_matches_the_reference_over_generations(population, elite, n_genes, alpha_per, bounded):
+    """Odd numbers of selection draws, rows that straddle the draw chunks, unbounded genes (no
+    clipping pass) and other bit generators (the NumPy draws): children and generator state equal
+    ask_reference's generation after generation."""
+    config = GAConfig(population=population, elite=elite, weighting="inverse", alpha_per=alpha_per)
+    state = random_state(config, n_genes, seed=n_genes, sigma=0.2)
+    if bounded:  # tighter than the initial genes: many children are clipped
+        state = dataclasses.replace(state, lower=np.full(n_genes, -0.8), upper=np.full(n_genes, 0.9))
+    for make in (np.random.default_rng, lambda s: np.random.Generator(np.random.MT19937(s))):
+        rng_a, rng_b = make(7), make(7)
+        s = state
+        for _ in range(4):
+            fast = ask(s, config, rng_a)
+            slow = ask_reference(s, config, rng_b)
+            np.testing.assert_array_equal(fast, slow)
+            np.testing.assert_array_equal(rng_a.random(3), rng_b.random(3))
+            cost = np.sum(fast**2, axis=1)
+            s = tell(s, fast, cost, config)

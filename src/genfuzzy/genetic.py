@@ -722,23 +722,28 @@ if HAVE_NUMBA:
 
         return sig, codegen
 
-    @numba.njit(cache=True)
-    def _pcg64_fill(out, sh, sl, ih, il, mh, ml):
-        """Fill ``out`` with the next uniform doubles of the PCG64 state s (increment inc, multiplier
-        m; all as (high, low) halves); returns the state after the last draw."""
+    @numba.njit(cache=True, inline="always")
+    def _pcg_lanes(sh, sl, ih, il, mh, ml):
+        """Four interleaved streams of the state s: the states of its next draws 0, 1, 2, 3 and the
+        four-step map ``s -> a4 s + b4`` that advances each lane to its next draw (as 12 halves)."""
         z = np.uint64(0)
         a2h, a2l = _u128_muladd(mh, ml, mh, ml, z, z)  # two steps: s -> a2 s + b2
         b2h, b2l = _u128_muladd(mh, ml, ih, il, ih, il)
-        a4h, a4l = _u128_muladd(a2h, a2l, a2h, a2l, z, z)  # four steps: s -> a4 s + b4
+        a4h, a4l = _u128_muladd(a2h, a2l, a2h, a2l, z, z)
         b4h, b4l = _u128_muladd(a2h, a2l, b2h, b2l, b2h, b2l)
-        s0h, s0l = _u128_muladd(mh, ml, sh, sl, ih, il)  # the states of draws 0, 1, 2, 3
+        s0h, s0l = _u128_muladd(mh, ml, sh, sl, ih, il)
         s1h, s1l = _u128_muladd(mh, ml, s0h, s0l, ih, il)
         s2h, s2l = _u128_muladd(mh, ml, s1h, s1l, ih, il)
         s3h, s3l = _u128_muladd(mh, ml, s2h, s2l, ih, il)
-        n = out.shape[0]
-        lh, ll = sh, sl  # the state of the last draw
+        return (s0h, s0l, s1h, s1l, s2h, s2l, s3h, s3l, a4h, a4l, b4h, b4l)
+
+    @numba.njit(cache=True, inline="always")
+    def _pcg_take(out, m, lanes, lh, ll):
+        """Fill out[:m] from the lanes; returns the advanced lanes and the state of the last draw
+        (lh, ll when m = 0). Only the last call of a stream may take an m that is not a multiple of 4."""
+        s0h, s0l, s1h, s1l, s2h, s2l, s3h, s3l, a4h, a4l, b4h, b4l = lanes
         k = 0
-        while k + 4 <= n:
+        while k + 4 <= m:
             out[k] = _pcg_double(s0h, s0l)
             out[k + 1] = _pcg_double(s1h, s1l)
             out[k + 2] = _pcg_double(s2h, s2l)
@@ -749,16 +754,152 @@ if HAVE_NUMBA:
             s2h, s2l = _u128_muladd(a4h, a4l, s2h, s2l, b4h, b4l)
             s3h, s3l = _u128_muladd(a4h, a4l, s3h, s3l, b4h, b4l)
             k += 4
-        if k < n:
+        if k < m:
             out[k] = _pcg_double(s0h, s0l)
             lh, ll = s0h, s0l
-        if k + 1 < n:
+        if k + 1 < m:
             out[k + 1] = _pcg_double(s1h, s1l)
             lh, ll = s1h, s1l
-        if k + 2 < n:
+        if k + 2 < m:
             out[k + 2] = _pcg_double(s2h, s2l)
             lh, ll = s2h, s2l
+        return (s0h, s0l, s1h, s1l, s2h, s2l, s3h, s3l, a4h, a4l, b4h, b4l), lh, ll
+
+    @numba.njit(cache=True)
+    def _pcg64_fill(out, sh, sl, ih, il, mh, ml):
+        """Fill ``out`` with the next uniform doubles of the PCG64 state s (increment inc, multiplier
+        m; all as (high, low) halves); returns the state after the last draw."""
+        lanes = _pcg_lanes(sh, sl, ih, il, mh, ml)
+        _, lh, ll = _pcg_take(out, out.shape[0], lanes, sh, sl)
         return lh, ll
+
+    @numba.njit(cache=True)
+    def _select_cross_pcg(cost, method, genes, n, u_rows, u_cols, low, span, sh, sl, ih, il, mh, ml):
+        """Roulette selection and intermediate crossover with their uniform draws from PCG64.
+
+        The draws come in :func:`ask_reference`'s order: 2 n for the roulette wheel
+        (:func:`_weights_jit`, then :func:`_roulette_jit`'s search on each), then the
+        ``u_rows x u_cols`` alphas, ``alpha = low + span u``, used as in :func:`_breed_jit`.
+        Returns the children before mutation, the generator state after the last draw and
+        whether a finite cost is negative (then nothing is drawn, for the caller to raise).
+        All draws are made by one :func:`_pcg64_fill` call (a separate function: inlined here,
+        its loop compiled 40 % slower; consuming the draws chunk by chunk as they were made was
+        slower still).
+        """
+        P = cost.shape[0]
+        G = genes.shape[1]
+        weight, negative = _weights_jit(cost, method)
+        if negative:
+            return np.empty((0, G)), sh, sl, True
+        cum = np.cumsum(weight)
+        total = cum[-1]
+        last = 0
+        for p in range(P):
+            if weight[p] != 0.0:
+                last = p
+        n_sel = 2 * n
+        draws = np.empty(n_sel + u_rows * u_cols)
+        lh, ll = _pcg64_fill(draws, sh, sl, ih, il, mh, ml)
+        parents = np.empty(n_sel, np.int64)
+        for k in range(n_sel):
+            idx = np.searchsorted(cum, draws[k] * total, side="right")
+            parents[k] = idx if idx <= last else last
+        u = draws[n_sel:]
+        out = np.empty((n, G))
+        per_gene = u_cols > 1
+        per_row = u_rows > 1
+        for i in range(n):
+            g1 = genes[parents[i]]
+            g2 = genes[parents[n + i]]
+            o = out[i]
+            if per_gene:
+                ui = u[i * G : (i + 1) * G]
+                for j in range(G):
+                    o[j] = (g2[j] - g1[j]) * (low + span * ui[j]) + g1[j]
+            else:
+                a = low + span * u[i if per_row else 0]
+                for j in range(G):
+                    o[j] = (g2[j] - g1[j]) * a + g1[j]
+        return out, lh, ll, False
+
+    @numba.njit(cache=True)
+    def _mutate_clip_jit(out, sigma, hits, steps, per_child, lower, upper):
+        """:func:`_breed_jit` after the crossover, in place: mutation steps, then clipping."""
+        n, G = out.shape
+        if per_child:
+            for h in range(hits.shape[0]):
+                o = out[hits[h]]
+                for j in range(G):
+                    o[j] += steps[h, j] * sigma[j]
+        else:
+            for h in range(hits.shape[0]):
+                i = hits[h] // G
+                j = hits[h] - i * G
+                out[i, j] += steps[h, 0] * sigma[j]
+        bounded = False
+        for j in range(G):
+            bounded |= lower[j] != -np.inf or upper[j] != np.inf
+        if not bounded:  # clipping into (-inf, inf) keeps every value, NaN included
+            return
+        for i in range(n):
+            o = out[i]
+            for j in range(G):
+                x = o[j]
+                if x < lower[j]:
+                    x = lower[j]
+                if x > upper[j]:
+                    x = upper[j]
+                o[j] = x
+
+
+def _ask_pcg(state: GAState, config: GAConfig, rng: np.random.Generator, shape) -> np.ndarray:
+    """:func:`ask` for roulette selection on NumPy's PCG64: selection and crossover draws compiled."""
+    n = config.children
+    n_genes = state.genes.shape[1]
+    cost = np.asarray(state.cost, dtype=np.float64)
+    bg = rng.bit_generator
+    with bg.lock:
+        st = bg.state
+        s, inc = st["state"]["state"], st["state"]["inc"]
+        out, hi, lo, negative = _select_cross_pcg(
+            cost,
+            WEIGHTINGS.index(config.weighting),
+            state.genes,
+            n,
+            shape[0],
+            shape[1],
+            float(config.alpha_low),
+            float(config.alpha_high) - float(config.alpha_low),
+            np.uint64(s >> 64),
+            np.uint64(s & _U64),
+            np.uint64(inc >> 64),
+            np.uint64(inc & _U64),
+            np.uint64(_PCG_MULT >> 64),
+            np.uint64(_PCG_MULT & _U64),
+        )
+        if not negative:
+            st["state"]["state"] = (int(hi) << 64) | int(lo)
+            bg.state = st
+    if negative:  # the error of cost_to_weight, before any draw
+        cost_to_weight(cost, config.weighting)
+    noise = _noise(config.mutation_distribution, rng)
+    if config.mutation_per == "child":
+        hits = np.flatnonzero(rng.random(n) < config.mutation_rate)
+        steps = noise((hits.size, n_genes))
+    else:
+        p = config.mutation_rate if config.mutation_per == "gene" else config.mutation_rate / np.sqrt(n_genes)
+        hits = _bernoulli_positions(n * n_genes, p, rng)
+        steps = noise(hits.size)[:, None]
+    _mutate_clip_jit(
+        out,
+        config.mutation_scale * state.sigma,
+        np.asarray(hits, dtype=np.int64),
+        np.ascontiguousarray(steps, dtype=np.float64),
+        config.mutation_per == "child",
+        state.lower,
+        state.upper,
+    )
+    return out
 
 
 def ask(state: GAState, config: GAConfig, rng: np.random.Generator) -> np.ndarray:
@@ -778,8 +919,10 @@ def ask(state: GAState, config: GAConfig, rng: np.random.Generator) -> np.ndarra
         return ask_reference(state, config, rng)
     n = config.children
     n_genes = state.genes.shape[1]
-    parents = _select_fast(state.cost, 2 * n, config, rng)
     shape = {"gene": (n, n_genes), "child": (n, 1), "generation": (1, 1)}[config.alpha_per]
+    if config.selection == "roulette" and type(rng.bit_generator) is np.random.PCG64:
+        return _ask_pcg(state, config, rng, shape)
+    parents = _select_fast(state.cost, 2 * n, config, rng)
     # rng.uniform(low, high) is low + (high - low) * rng.random(): the same draws, the same values.
     u = _uniform(rng, shape)
     noise = _noise(config.mutation_distribution, rng)
