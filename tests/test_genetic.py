@@ -662,3 +662,23 @@ def test_compiled_ask_matches_the_reference_over_generations(population, elite, 
             np.testing.assert_array_equal(rng_a.random(3), rng_b.random(3))
             cost = np.sum(fast**2, axis=1)
             s = tell(s, fast, cost, config)
+
+
+def test_tell_compiled_rows_equal_the_numpy_scatter():
+    from genfuzzy import genetic
+
+    if not genetic.HAVE_NUMBA:
+        pytest.skip("numba disabled")
+    rng = np.random.default_rng(4)
+    genes = rng.normal(size=(12, 9))
+    cost = rng.choice([0.5, 1.0, np.inf, np.nan], 12)
+    children = rng.normal(size=(7, 18))[:, ::2]  # not contiguous
+    children[0, 0] = np.float64(np.nan) * -1.0  # NaN bits are copied as they are
+    children_cost = np.array([np.nan, 1.0, 2.0, np.inf, 0.0, -0.0, 3.0])
+    replaced = np.argsort(cost, kind="stable")[5:]
+    g, c = genetic._replace_rows(genes, cost, children, children_cost, replaced)
+    g_ref, c_ref = genes.copy(), cost.copy()
+    g_ref[replaced] = children
+    c_ref[replaced] = children_cost
+    np.testing.assert_array_equal(g.view(np.int64), g_ref.view(np.int64))
+    np.testing.assert_array_equal(c.view(np.int64), c_ref.view(np.int64))

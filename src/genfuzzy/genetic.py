@@ -1021,6 +1021,28 @@ def _order(cost: np.ndarray) -> np.ndarray:
     return np.argsort(cost, kind="stable")
 
 
+if HAVE_NUMBA:
+
+    @numba.njit(cache=True)
+    def _replace_rows(genes, cost, children, children_cost, replaced):
+        """Copies of genes (P, G) and cost (P,) with row ``replaced[j]`` taken from child j."""
+        P, G = genes.shape
+        source = np.full(P, -1, np.int64)
+        for j in range(replaced.shape[0]):
+            source[replaced[j]] = j
+        out = np.empty((P, G))
+        out_cost = np.empty(P)
+        for r in range(P):
+            j = source[r]
+            if j < 0:
+                out[r, :] = genes[r]
+                out_cost[r] = cost[r]
+            else:
+                out[r, :] = children[j]
+                out_cost[r] = children_cost[j]
+        return out, out_cost
+
+
 def tell(state: GAState, children: np.ndarray, children_cost: np.ndarray, config: GAConfig) -> GAState:
     """The next generation: the ``elite`` cheapest rows stay in place, children overwrite the rest.
 
@@ -1050,10 +1072,13 @@ def tell(state: GAState, children: np.ndarray, children_cost: np.ndarray, config
             f"state has {state.genes.shape[0]} chromosomes but config.population = {config.population}"
         )
     replaced = _order(state.cost)[config.elite :]
-    genes = state.genes.copy()
-    cost = state.cost.copy()
-    genes[replaced] = children
-    cost[replaced] = children_cost
+    if HAVE_NUMBA:  # one pass writing each row once (the copy, then the scatter, write 1.8x as much)
+        genes, cost = _replace_rows(state.genes, state.cost, children, children_cost, replaced)
+    else:
+        genes = state.genes.copy()
+        cost = state.cost.copy()
+        genes[replaced] = children
+        cost[replaced] = children_cost
     return dataclasses.replace(
         state,
         genes=_frozen(genes),
