@@ -782,9 +782,9 @@ if HAVE_NUMBA:
         ``u_rows x u_cols`` alphas, ``alpha = low + span u``, used as in :func:`_breed_jit`.
         Returns the children before mutation, the generator state after the last draw and
         whether a finite cost is negative (then nothing is drawn, for the caller to raise).
-        All draws are made by one :func:`_pcg64_fill` call (a separate function: inlined here,
-        its loop compiled 40 % slower; consuming the draws chunk by chunk as they were made was
-        slower still).
+        The draws are made by :func:`_pcg64_fill` calls (a separate function: inlined here, its
+        loop compiled 40 % slower), one per child for per-gene alphas, into a buffer that stays in
+        L1 (no (n, G) array of draws: 3 us less in a GA generation than one call for all).
         """
         P = cost.shape[0]
         G = genes.shape[1]
@@ -798,26 +798,30 @@ if HAVE_NUMBA:
             if weight[p] != 0.0:
                 last = p
         n_sel = 2 * n
-        draws = np.empty(n_sel + u_rows * u_cols)
-        lh, ll = _pcg64_fill(draws, sh, sl, ih, il, mh, ml)
+        sel = np.empty(n_sel)
+        lh, ll = _pcg64_fill(sel, sh, sl, ih, il, mh, ml)
         parents = np.empty(n_sel, np.int64)
         for k in range(n_sel):
-            idx = np.searchsorted(cum, draws[k] * total, side="right")
+            idx = np.searchsorted(cum, sel[k] * total, side="right")
             parents[k] = idx if idx <= last else last
-        u = draws[n_sel:]
         out = np.empty((n, G))
-        per_gene = u_cols > 1
-        per_row = u_rows > 1
-        for i in range(n):
-            g1 = genes[parents[i]]
-            g2 = genes[parents[n + i]]
-            o = out[i]
-            if per_gene:
-                ui = u[i * G : (i + 1) * G]
+        if u_cols > 1:  # per gene: row by row, the alphas drawn into a buffer that stays in L1
+            buf = np.empty(G)
+            for i in range(n):
+                lh, ll = _pcg64_fill(buf, lh, ll, ih, il, mh, ml)
+                g1 = genes[parents[i]]
+                g2 = genes[parents[n + i]]
+                o = out[i]
                 for j in range(G):
-                    o[j] = (g2[j] - g1[j]) * (low + span * ui[j]) + g1[j]
-            else:
-                a = low + span * u[i if per_row else 0]
+                    o[j] = (g2[j] - g1[j]) * (low + span * buf[j]) + g1[j]
+        else:
+            u = np.empty(u_rows)
+            lh, ll = _pcg64_fill(u, lh, ll, ih, il, mh, ml)
+            for i in range(n):
+                g1 = genes[parents[i]]
+                g2 = genes[parents[n + i]]
+                a = low + span * u[i if u_rows > 1 else 0]
+                o = out[i]
                 for j in range(G):
                     o[j] = (g2[j] - g1[j]) * a + g1[j]
         return out, lh, ll, False
