@@ -1031,18 +1031,25 @@ if HAVE_NUMBA:
     def _replace_rows(genes, cost, children, children_cost, replaced):
         """Copies of genes (P, G) and cost (P,) with row ``replaced[j]`` taken from child j."""
         P, G = genes.shape
-        source = np.full(P, -1, np.int64)
+        source = np.empty(P, np.int64)
+        for r in range(P):
+            source[r] = -1
         for j in range(replaced.shape[0]):
             source[replaced[j]] = j
         out = np.empty((P, G))
         out_cost = np.empty(P)
-        for r in range(P):
+        for r in range(P):  # explicit loops: slice assignment tripled the compile time
             j = source[r]
+            o = out[r]
             if j < 0:
-                out[r, :] = genes[r]
+                g = genes[r]
+                for k in range(G):
+                    o[k] = g[k]
                 out_cost[r] = cost[r]
             else:
-                out[r, :] = children[j]
+                g = children[j]
+                for k in range(G):
+                    o[k] = g[k]
                 out_cost[r] = children_cost[j]
         return out, out_cost
 
