@@ -531,3 +531,25 @@ def test_cached_layout_is_reused_only_for_the_same_samples():
         np.testing.assert_array_equal(
             _kernels.cost_jit_cached(c, w, y, xs, t)[0], _kernels.cost_jit(c, w, y, xs, t)[0]
         )
+
+
+def test_python_lane_step_matches_the_reference_formula():
+    # the pure-Python stand-in of the compiled 8-lane step (used only without numba)
+    rng = np.random.default_rng(11)
+    m = 6
+    lanes = _kernels.LANES
+    xs = tuple(rng.uniform(-1.0, 1.0, 2 * lanes) for _ in range(m))
+    cs = tuple(rng.uniform(-0.5, 0.5, m))
+    hs = tuple(2.0 / rng.uniform(0.5, 3.0, m))
+    nv = rng.normal(size=2 * lanes)
+    dv = rng.uniform(0.0, 1.0, 2 * lanes)
+    nv0, dv0 = nv.copy(), dv.copy()
+    _kernels._fire_lanes_python(xs, lanes, nv, dv, 2.5, cs, hs)
+    for j in range(2 * lanes):
+        if j < lanes:
+            assert nv[j] == nv0[j] and dv[j] == dv0[j]
+            continue
+        fire = 1.0
+        for i in range(m):
+            fire *= max(1.0 - abs(xs[i][j] - cs[i]) * hs[i], 0.0)
+        assert dv[j] == dv0[j] + fire and nv[j] == nv0[j] + 2.5 * fire

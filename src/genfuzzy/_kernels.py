@@ -40,7 +40,8 @@ dense, all six inputs in one pass (n = 6 hard-coded)                1.03    1.8
 k-d blocks of 16, box test, one pass per input                      1.15    0.56
 k-d blocks of 16, box test, three inputs per pass                   0.92    0.50
 k-d blocks of 40, box test, all inputs in one pass, max(t, 0)       0.81    0.46
-  same with the sign-bit test (kept; n = 4: 0.66 and 0.32)          0.77    0.44
+  same with the sign-bit test (n = 4: 0.66 and 0.32)                0.77    0.44
+  same, explicit 8-lane (512-bit) step ``_fire_lanes`` (kept)       0.65
 =================================================================  ======  ======
 
 "wide" is the peers' population (widths U(0.6, 1.4) on inputs in [0, 1]: 46 % of the (rule,
@@ -51,7 +52,15 @@ arithmetic (no fused multiply-add) is about 1 ms with 256-bit vectors; the block
 skipping the (block, rule) pairs that cannot fire (wide: 65 % of the pair-samples are computed,
 46 % fire). Tried and not kept: two rules per loop, per-rule parameters interleaved, box tests and
 the fallback search fused over the inputs (within noise); blocks of 24-48 samples (within 3 %
-of 40); 512-bit vectors (12 % faster, but only through the process-wide ``NUMBA_CPU_FEATURES``).
+of 40, also with 8 lanes: 32 and 48 within noise of 40). The loop vectorizer stops at 256-bit
+vectors on this CPU (LLVM's prefer-256-bit tuning of AVX-512 CPUs), so the 4- and 6-input loops
+are written as one ``<8 x double>`` step in LLVM IR (:func:`_fire_lanes`): the same IEEE operations,
+no fast-math flags, bit for bit the scalar loop (0.65 ms in the table is on the population of the
+bench's 15th GA generation from the peers' start, where the row above measured 0.80 side by side;
+36 vector operations per 8 samples and rule, bound by the two 512-bit ports). Without AVX-512
+LLVM splits the step into two 256-bit (or four 128-bit) halves: the same results.
+Fused multiply-add (``1 - |x - c| h`` as one rounding) measured 7 % faster at 256 bits but gives up
+the bit-for-bit agreement with the reference; not used.
 ``cost_jit_parallel`` spreads the chromosomes over numba's threads (about 2x on two idle cores,
 much slower when the cores are busy).
 """
