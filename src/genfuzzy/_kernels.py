@@ -279,6 +279,16 @@ def _select(key, idx, kth):
 
 
 @_njit
+def _empty_aligned(size):
+    """``np.empty(size)`` starting on a 64-byte boundary: each 8-lane load of the block kernels then
+    reads one cache line (numba's allocations are only 32-byte aligned; a split line made the whole
+    cost call 10-15 % slower, depending on where the arrays happened to land)."""
+    buf = np.empty(size + 8)
+    off = ((64 - buf.ctypes.data % 64) % 64) // 8
+    return buf[off : off + size]
+
+
+@_njit
 def _block_layout(x, block, n_pad):
     """Order the samples into k-d leaves of exactly ``block`` samples.
 
@@ -331,7 +341,8 @@ def _block_layout(x, block, n_pad):
     rank = np.empty(N, np.int64)
     for k in range(npad - 1, -1, -1):
         rank[order[k]] = k
-    xb = np.zeros((nb, n_pad, block))
+    xb = _empty_aligned(nb * n_pad * block).reshape((nb, n_pad, block))
+    xb[:] = 0.0
     lo = np.empty((n, nb))
     hi = np.empty((n, nb))
     for b in range(nb):
@@ -574,8 +585,8 @@ def _nearest(cT, hT, x, s, dist):
 def _work(R, n_pad, nb, block):
     """Per-chromosome work arrays: num, den, cT, hT, g, active, f, dist."""
     return (
-        np.empty(nb * block),
-        np.empty(nb * block),
+        _empty_aligned(nb * block),
+        _empty_aligned(nb * block),
         np.empty((n_pad, R)),
         np.empty((n_pad, R)),
         np.empty(R),
