@@ -608,3 +608,77 @@ def test_compiled_ask_rejects_negative_costs_like_cost_to_weight():
     cost[2] = -1.0
     with pytest.raises(ValueError, match="needs costs >= 0"):
         ask(reevaluate(state, cost), config, np.random.default_rng(0))
+
+
+@pytest.mark.parametrize("size", [0, 1, 3, 255, 256, 257, 258, 259, 260, 1000, 31200, 31203])
+@pytest.mark.parametrize("seed", [0, 2, 12345])
+def test_compiled_uniform_draws_are_numpys_bit_for_bit(size, seed):
+    """The compiled PCG64 fill gives rng.random's numbers and leaves the generator where it does,
+    also after draws that set the 32-bit buffer (rng.integers of uint32) and with other streams."""
+    from genfuzzy import genetic
+
+    for prefix in (lambda r: None, lambda r: r.integers(0, 10, 3, dtype=np.uint32), lambda r: r.random(7)):
+        rng_a, rng_b = np.random.default_rng(seed), np.random.default_rng(seed)
+        prefix(rng_a)
+        prefix(rng_b)
+        fast = genetic._uniform(rng_a, (size,))
+        slow = rng_b.random(size)
+        np.testing.assert_array_equal(fast, slow)
+        assert rng_a.bit_generator.state == rng_b.bit_generator.state
+        np.testing.assert_array_equal(rng_a.standard_normal(5), rng_b.standard_normal(5))
+    rng_a = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(3,)))
+    rng_b = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(3,)))
+    np.testing.assert_array_equal(genetic._uniform(rng_a, (4, 300)), rng_b.random((4, 300)))
+    assert rng_a.bit_generator.state == rng_b.bit_generator.state
+
+
+def test_compiled_uniform_falls_back_for_other_bit_generators():
+    from genfuzzy import genetic
+
+    for bit_generator in (np.random.MT19937, np.random.PCG64DXSM, np.random.Philox):
+        rng_a, rng_b = np.random.Generator(bit_generator(4)), np.random.Generator(bit_generator(4))
+        np.testing.assert_array_equal(genetic._uniform(rng_a, (3, 400)), rng_b.random((3, 400)))
+        np.testing.assert_array_equal(rng_a.random(9), rng_b.random(9))
+
+
+@pytest.mark.parametrize("population, elite, n_genes", [(11, 2, 37), (5, 4, 1), (50, 10, 780), (7, 1, 300)])
+@pytest.mark.parametrize("alpha_per", ["gene", "child", "generation"])
+@pytest.mark.parametrize("bounded", [False, True])
+def test_compiled_ask_matches_the_reference_over_generations(population, elite, n_genes, alpha_per, bounded):
+    """Odd numbers of selection draws, rows that straddle the draw chunks, unbounded genes (no
+    clipping pass) and other bit generators (the NumPy draws): children and generator state equal
+    ask_reference's generation after generation."""
+    config = GAConfig(population=population, elite=elite, weighting="inverse", alpha_per=alpha_per)
+    state = random_state(config, n_genes, seed=n_genes, sigma=0.2)
+    if bounded:  # tighter than the initial genes: many children are clipped
+        state = dataclasses.replace(state, lower=np.full(n_genes, -0.8), upper=np.full(n_genes, 0.9))
+    for make in (np.random.default_rng, lambda s: np.random.Generator(np.random.MT19937(s))):
+        rng_a, rng_b = make(7), make(7)
+        s = state
+        for _ in range(4):
+            fast = ask(s, config, rng_a)
+            slow = ask_reference(s, config, rng_b)
+            np.testing.assert_array_equal(fast, slow)
+            np.testing.assert_array_equal(rng_a.random(3), rng_b.random(3))
+            cost = np.sum(fast**2, axis=1)
+            s = tell(s, fast, cost, config)
+
+
+def test_tell_compiled_rows_equal_the_numpy_scatter():
+    from genfuzzy import genetic
+
+    if not genetic.HAVE_NUMBA:
+        pytest.skip("numba disabled")
+    rng = np.random.default_rng(4)
+    genes = rng.normal(size=(12, 9))
+    cost = rng.choice([0.5, 1.0, np.inf, np.nan], 12)
+    children = rng.normal(size=(7, 18))[:, ::2]  # not contiguous
+    children[0, 0] = np.float64(np.nan) * -1.0  # NaN bits are copied as they are
+    children_cost = np.array([np.nan, 1.0, 2.0, np.inf, 0.0, -0.0, 3.0])
+    replaced = np.argsort(cost, kind="stable")[5:]
+    g, c = genetic._replace_rows(genes, cost, children, children_cost, replaced)
+    g_ref, c_ref = genes.copy(), cost.copy()
+    g_ref[replaced] = children
+    c_ref[replaced] = children_cost
+    np.testing.assert_array_equal(g.view(np.int64), g_ref.view(np.int64))
+    np.testing.assert_array_equal(c.view(np.int64), c_ref.view(np.int64))
