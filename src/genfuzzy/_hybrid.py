@@ -29,7 +29,7 @@ __all__ = [
     "HAVE_NUMBA",
 ]
 
-from ._kernels import HAVE_NUMBA, nearest_rule  # one switch for every compiled path (GENFUZZY_DISABLE_JIT)
+from ._kernels import HAVE_NUMBA, _empty_aligned, nearest_rule  # one switch for every compiled path (GENFUZZY_DISABLE_JIT)
 
 if HAVE_NUMBA:
     import numba
@@ -585,7 +585,8 @@ if HAVE_NUMBA:
                 qidx[u, v] = j
                 qidx[v, u] = j
                 j += 1
-        Q = np.zeros((N, nq))
+        Q = _empty_aligned(N * nq).reshape((N, nq))
+        Q.fill(0.0)
         ZT = np.empty((N, m))
         for s in range(N):
             for u in range(m):
@@ -600,10 +601,14 @@ if HAVE_NUMBA:
         L = -(-P // n_blocks)
         L = -(-L // 4) * 4  # whole 256-bit vectors; the padding lanes solve lam I x = 0
         L = max(1, min(L, 4_000_000 // (K * K)))  # G below 32 MB however many unknowns
-        phi = np.empty((L, R, N))
-        tot = np.empty(N)
-        A = np.empty((npairs, N))
-        Sq = np.empty((L, npairs, nq))  # pair-monomial sums, chromosome-major (BLAS output)
+        # 64-byte aligned work arrays (N * 8 bytes per row keeps every row aligned when N is a
+        # multiple of 8): numba's own allocations are 32-byte aligned, and a split cache line on
+        # every vector load made the call several per cent slower in the processes where the
+        # arrays happened to land off a line.
+        phi = _empty_aligned(L * R * N).reshape((L, R, N))
+        tot = _empty_aligned(N)
+        A = _empty_aligned(npairs * N).reshape((npairs, N))
+        Sq = _empty_aligned(L * npairs * nq).reshape((L, npairs, nq))  # pair-monomial sums, chromosome-major (BLAS output)
         Sb = np.zeros((npairs, nq, L))  # the same, lane-innermost; lanes past the last stay 0: G = lam I
         Rb = np.zeros((R, m, L))
         E = np.zeros((R, m, L))
@@ -611,13 +616,14 @@ if HAVE_NUMBA:
         G = np.empty((K, K, L))
         rhs = np.empty((K, L))
         bad = np.empty(L, dtype=np.bool_)
-        pred = np.empty(N)
+        pred = _empty_aligned(N)
         Tp = np.empty((m, R))
-        XP = np.zeros((-(-n // 4) * 4, N))  # inputs padded to a multiple of four
+        XP = _empty_aligned(-(-n // 4) * 4 * N).reshape((-(-n // 4) * 4, N))  # inputs padded to 4
+        XP.fill(0.0)
         for i in range(n):
             for s in range(N):
                 XP[i, s] = XT[i, s]
-        ZcT = np.empty((n, N))  # x - xbar, input-major
+        ZcT = _empty_aligned(n * N).reshape((n, N))  # x - xbar, input-major
         for i in range(n):
             for s in range(N):
                 ZcT[i, s] = Z[s, 1 + i]
