@@ -29,7 +29,11 @@ __all__ = [
     "HAVE_NUMBA",
 ]
 
-from ._kernels import HAVE_NUMBA, _empty_aligned, nearest_rule  # one switch for every compiled path (GENFUZZY_DISABLE_JIT)
+from ._kernels import (  # one switch for every compiled path (GENFUZZY_DISABLE_JIT)
+    HAVE_NUMBA,
+    _empty_aligned,
+    nearest_rule,
+)
 
 if HAVE_NUMBA:
     import numba
@@ -608,7 +612,9 @@ if HAVE_NUMBA:
         phi = _empty_aligned(L * R * N).reshape((L, R, N))
         tot = _empty_aligned(N)
         A = _empty_aligned(npairs * N).reshape((npairs, N))
-        Sq = _empty_aligned(L * npairs * nq).reshape((L, npairs, nq))  # pair-monomial sums, chromosome-major (BLAS output)
+        Sq = _empty_aligned(L * npairs * nq).reshape(
+            (L, npairs, nq)
+        )  # pair-monomial sums, chromosome-major (BLAS output)
         Sb = np.zeros((npairs, nq, L))  # the same, lane-innermost; lanes past the last stay 0: G = lam I
         Rb = np.zeros((R, m, L))
         E = np.zeros((R, m, L))
