@@ -671,7 +671,7 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None, log=None, o
                     catch_run = 0
                     if abs(speed_err) < catch.release * catch.speed:
                         catching = False
-            if catching:
+            if catching:  # set only after a valid speed error: on an invalid sample, the last one holds
                 u_cmd -= catch.gain * speed_err
                 since_catch = 0
                 catch_samples += 1
