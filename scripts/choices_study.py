@@ -52,6 +52,8 @@ VARIANTS = {
         "pure GA online (60 constant rules, no least squares)",
         {"identifier.mode": "ga", "identifier.consequent": "constant", "identifier.rules": 60},
     ),
+    "rules-15": ("rules: 15 first-order", {"identifier.rules": 15}),
+    "forgetting-20": ("window rows weighed exp(-age / 20 s)", {"identifier.forgetting": 20.0}),
     "window-200": ("window: 200 rows (10 s)", {"identifier.window": 200}),
     "window-800": ("window: 800 rows (40 s)", {"identifier.window": 800}),
     "frozen": ("generations per sample: 0 (no online learning)", {"identifier.generations_per_sample": 0}),
@@ -108,6 +110,8 @@ ORDER = [
     "prior-previous",
     "warm-50",
     "noise-filter-5-o4",
+    "rules-15",
+    "forgetting-20",
 ]
 
 METRICS = ("rmse_nominal", "rmse_after_change", "rmse_final", "recovery_time_s", "ms_per_sample")
