@@ -998,25 +998,7 @@ if HAVE_NUMBA:
                 a = low + span * ui[0]
                 for j in range(G):
                     o[j] = (g2[j] - g1[j]) * a + g1[j]
-        if per_child:
-            for h in range(hits.shape[0]):
-                o = out[hits[h]]
-                for j in range(G):
-                    o[j] += steps[h, j] * sigma[j]
-        else:
-            for h in range(hits.shape[0]):
-                i = hits[h] // G
-                j = hits[h] - i * G
-                out[i, j] += steps[h, 0] * sigma[j]
-        for i in range(n):
-            o = out[i]
-            for j in range(G):
-                x = o[j]
-                if x < lower[j]:
-                    x = lower[j]
-                if x > upper[j]:
-                    x = upper[j]
-                o[j] = x
+        _mutate_clip_jit(out, sigma, hits, steps, per_child, lower, upper)
         return out
 
 

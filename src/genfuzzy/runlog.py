@@ -78,6 +78,21 @@ def timeseries_rows(columns: dict) -> list:
     return [[_fmt(v) for v in row] for row in zip(*cols, strict=True)]
 
 
+def _empty_columns(size: int) -> dict:
+    """The loop's per-sample columns for ``size`` samples (costs NaN and flags 0 until written)."""
+    return {
+        "t": np.empty(size),
+        "y": np.empty(size),
+        "theta": np.empty(size),
+        "u": np.empty(size),
+        "u_command": np.empty(size),
+        "best_cost": np.full(size, np.nan),
+        "unfired": np.zeros(size, dtype=bool),
+        "mass": np.empty(size),
+        "sensor": np.zeros(size, dtype=np.int8),
+    }
+
+
 def pose_error(theta: np.ndarray, yr: np.ndarray) -> np.ndarray:
     """Tracking error of the pose, ``(yr + wrap(theta - yr)) - yr`` (full turns removed)."""
     from .identification import wrap_angle
@@ -136,17 +151,7 @@ class ArrayLog:
     def start(self, config, r: np.ndarray, yr: np.ndarray) -> dict:
         n = config.n_samples
         self._r, self._yr = r, yr
-        self._cols = {
-            "t": np.empty(n),
-            "y": np.empty(n),
-            "theta": np.empty(n),
-            "u": np.empty(n),
-            "u_command": np.empty(n),
-            "best_cost": np.full(n, np.nan),
-            "unfired": np.zeros(n, dtype=bool),
-            "mass": np.empty(n),
-            "sensor": np.zeros(n, dtype=np.int8),
-        }
+        self._cols = _empty_columns(n)
         return self._cols
 
     def finish(self, done: int) -> dict:
@@ -219,17 +224,7 @@ class StreamLog:
         self.stats = RunStats.for_loop(config)
         self._r, self._yr = r, yr
         c = self.chunk
-        self._buf = {
-            "t": np.empty(c),
-            "y": np.empty(c),
-            "theta": np.empty(c),
-            "u": np.empty(c),
-            "u_command": np.empty(c),
-            "best_cost": np.full(c, np.nan),
-            "unfired": np.zeros(c, dtype=bool),
-            "mass": np.empty(c),
-            "sensor": np.zeros(c, dtype=np.int8),
-        }
+        self._buf = _empty_columns(c)
         self.base = self.high = 0
         self._kept = []
         if self.path is not None:
