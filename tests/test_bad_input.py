@@ -254,6 +254,23 @@ INCONSISTENT = [
     _case("catch.discount-negative", _tiny(catch={"discount": -0.1}), r"catch\.discount"),
     _case("catch.learn-int", _tiny(catch={"learn": 1}), r"catch\.learn"),
     _case("catch.learn-string", _tiny(catch={"learn": "yes"}), r"catch\.learn"),
+    _case("detect-number", _tiny(detect=50.0), r"\bdetect\b"),
+    _case("detect.ration", _tiny(detect={"ration": 50.0}), r"detect\.ration"),
+    _case("detect.ratio-negative", _tiny(detect={"ratio": -1.0}), r"detect\.ratio"),
+    _case("detect.ratio-nan", _tiny(detect={"ratio": math.nan}), r"detect\.ratio"),
+    _case("detect.ratio-bool", _tiny(detect={"ratio": True}), r"detect\.ratio"),
+    _case("detect.time_constant-zero", _tiny(detect={"time_constant": 0.0}), r"detect\.time_constant"),
+    _case("detect.confirm-zero", _tiny(detect={"confirm": 0}), r"detect\.confirm"),
+    _case("detect.confirm-float", _tiny(detect={"confirm": 2.5}), r"detect\.confirm"),
+    _case("detect.holdoff-negative", _tiny(detect={"holdoff": -1.0}), r"detect\.holdoff"),
+    _case("detect.floor-zero", _tiny(detect={"floor": 0.0}), r"detect\.floor"),
+    _case("detect.discount-above-one", _tiny(detect={"discount": 1.5}), r"detect\.discount"),
+    _case(
+        "identifier.slope_ridge-negative", _tiny(identifier={"slope_ridge": -0.1}), r"identifier\.slope_ridge"
+    ),
+    _case(
+        "identifier.slope_ridge-inf", _tiny(identifier={"slope_ridge": math.inf}), r"identifier\.slope_ridge"
+    ),
     _case("identifier.lead-zero", _tiny(identifier={"lead": 0}), r"identifier\.lead"),
     _case("identifier.lead-float", _tiny(identifier={"lead": 1.5}), r"identifier\.lead"),
     _case("identifier.lead-string", _tiny(identifier={"lead": "2"}), r"identifier\.lead"),

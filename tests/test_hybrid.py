@@ -134,6 +134,43 @@ def test_linear_kernel_weights_and_ridge(ridge):
     )
 
 
+@pytest.mark.parametrize("slope_ridge", [0.0, 0.1, 1.0, 30.0])
+def test_linear_slope_ridge(slope_ridge):
+    """A separate ridge on the slopes: kernel against the dense reference, and the reference
+    against the minimizer of the penalized cost written out directly (an independent oracle)."""
+    rng = np.random.default_rng(15)
+    C, W, Y0, A0, X, t = _linear_case(rng, P=9, R=5, n=3, N=120, width=(0.6, 1.6))
+    weights = rng.uniform(0.2, 2.0, 120)
+    ridge = 0.2
+    got = fit_linear(C, W, Y0, A0, X, t, ridge, weights=weights, slope_ridge=slope_ridge)
+    ref = fit_linear_reference(C, W, Y0, A0, X, t, ridge, weights=weights, slope_ridge=slope_ridge)
+    _assert_linear_close(got, ref)
+    # the oracle: minimize sum_s w_s (f(x_s) - t_s)^2 + sum_L lam |y_L - y0|^2 + lam sr |a_L - a0|^2
+    P, R, n = C.shape
+    lam = ridge * weights.sum() / (R * (n + 1))
+    phi, _ = normalized_firing(C, W, X)
+    for p in range(P):
+        cols, pen, target = [], [], []
+        for L in range(R):
+            cols.append(phi[p, :, L])
+            pen.append(lam)
+            target.append(Y0[p, L])
+            for i in range(n):
+                cols.append(phi[p, :, L] * (X[:, i] - C[p, L, i]))
+                pen.append(lam * slope_ridge)
+                target.append(A0[p, L, i])
+        F = np.stack(cols, axis=1) * np.sqrt(weights)[:, None]
+        D = np.sqrt(np.asarray(pen))
+        A = np.vstack([F, np.diag(D)])
+        b = np.concatenate([t * np.sqrt(weights), D * np.asarray(target)])
+        theta = np.linalg.lstsq(A, b, rcond=None)[0].reshape(R, n + 1)
+        np.testing.assert_allclose(ref[0][p], theta[:, 0], rtol=1e-8, atol=1e-8)
+        np.testing.assert_allclose(ref[1][p], theta[:, 1:], rtol=1e-8, atol=1e-8)
+    if slope_ridge == 1.0:  # the default is the single ridge, bit for bit
+        same = fit_linear(C, W, Y0, A0, X, t, ridge, weights=weights)
+        assert all(np.array_equal(a, b) for a, b in zip(got, same, strict=True))
+
+
 def test_linear_weighted_reference_is_row_repetition():
     """Integer weights weigh a row like repeating it (the reference's definition of weights)."""
     rng = np.random.default_rng(13)

@@ -321,3 +321,62 @@ def test_catch_never_acts_while_tracking_so_the_run_is_unchanged():
 def test_paper_preset_has_no_catch():
     assert scenario_from_mapping({"identifier": {"preset": "paper"}}).loop.catch.speed == 0.0
     assert scenario_from_mapping({}).loop.catch.speed == 2.0
+
+
+# ------------------------------------------------------------------------------ the change detector
+def test_detector_forgets_the_window_right_after_a_load_change(monkeypatch):
+    """2 -> 4 kg at 12 s: detected within half a second; from then on the rows held at the
+    detection weigh ``discount`` in the identifier's fits and newer rows weigh 1; nothing is
+    detected in the hold-off after the start or after the detection."""
+    from genfuzzy.identification import Identifier
+
+    seen = []
+    original = Identifier.generation
+
+    def spy(self, Xn, t, rng, *, moved, weights=None, prior=None):
+        if t.size == 100:
+            seen.append(None if weights is None else weights.copy())
+        return original(self, Xn, t, rng, moved=moved, weights=weights, prior=prior)
+
+    monkeypatch.setattr(Identifier, "generation", spy)
+    detect = {"ratio": 20.0, "holdoff": 6.0, "discount": 0.125}
+    data = {
+        **CATCH_BASE,
+        "detect": detect,
+        "catch": {"speed": 0.0},
+        "disturbance": [{"time": 12.0, "mass": 4.0}],
+    }
+    sc = scenario_from_mapping(data, "t")
+    res = run_online(sc.loop, 0)
+    assert res.status == "complete"
+    assert len(res.detections) == 1 and 12.0 < res.detections[0] <= 12.5
+    k_det = int(round(res.detections[0] / sc.loop.dt))
+    first = sc.loop.identifier.regressor.first_row + 1  # the first sample that pushes a row
+    before, after = seen[: k_det - first], seen[k_det - first :]
+    assert all(w is None for w in before)
+    # the rows held at the detection weigh the discount; the detecting sample's row and every
+    # later one weigh 1
+    for j, w in enumerate(after[:99]):
+        assert np.count_nonzero(w == 1.0) == j + 1 and np.count_nonzero(w == 0.125) == 99 - j
+    summary = summarize_run(sc, res)
+    assert summary["change_detections"] == list(res.detections)
+
+
+def test_detector_off_by_default_and_silent_while_tracking():
+    """Off (ratio 0) by default; on, it does not fire in a run without a change, which is then
+    bit-identical to the run without it (the innovation is computed, nothing acts on it)."""
+    assert scenario_from_mapping({}).loop.detect.ratio == 0.0
+    assert scenario_from_mapping({"identifier": {"preset": "paper"}}).loop.detect.ratio == 0.0
+    _, off = _catch_run()
+    _, on = _catch_run(detect={"ratio": 20.0, "holdoff": 2.0})
+    assert off.detections == on.detections == ()
+    for name in ("theta", "u", "best_cost"):
+        assert np.array_equal(getattr(off, name), getattr(on, name), equal_nan=True)
+
+
+def test_detector_fires_on_every_change_after_its_holdoff():
+    """A low ratio fires again and again; consecutive detections are at least the hold-off apart."""
+    _, res = _catch_run(detect={"ratio": 1e-6, "holdoff": 3.0, "confirm": 2})
+    times = np.array(res.detections)
+    assert times.size >= 3
+    assert times[0] >= 3.0 and np.all(np.diff(times) >= 3.0 - 1e-9)

@@ -192,11 +192,14 @@ def fit_outputs(centers, widths, prior, X, t, ridge):
 # ------------------------------------------------------------------------------------------------
 
 
-def fit_linear_reference(centers, widths, prior_outputs, prior_slopes, X, t, ridge, weights=None):
+def fit_linear_reference(
+    centers, widths, prior_outputs, prior_slopes, X, t, ridge, weights=None, slope_ridge=1.0
+):
     """Dense reference for first-order consequents.
 
     Features of sample s: for every rule L, ``phi_L(s) * [1, x_s - c_L]`` (n + 1 of them), so the
-    model is ``sum_L phi_L (y_L + a_L . (x - c_L))``; ridge pulls (y, a) toward the priors.
+    model is ``sum_L phi_L (y_L + a_L . (x - c_L))``; ridge pulls (y, a) toward the priors, with
+    ``lam = ridge * N / K`` on every output center and ``slope_ridge * lam`` on every slope.
     ``weights`` (N,), optional, weigh the squared errors (rows scaled by their square roots; the
     cost is then the weighted mean and the ridge scales with the weight sum instead of N).
 
@@ -215,7 +218,8 @@ def fit_linear_reference(centers, widths, prior_outputs, prior_slopes, X, t, rid
         feats = feats * root[None, :, None]
         t = t * root
         N = float(wts.sum())
-    lam = ridge * N / K + 1e-12
+    lam0 = ridge * N / K
+    lam = np.tile(np.r_[lam0, np.full(n, lam0 * slope_ridge)], R) + 1e-12  # (K,), rule-major
     gram = np.einsum("pnk,pnj->pkj", feats, feats)
     gram[:, np.arange(K), np.arange(K)] += lam
     rhs = np.einsum("pnk,n->pk", feats, t) + lam * prior
@@ -394,11 +398,12 @@ if HAVE_NUMBA:
             for u in range(m):
                 o = (a * m + u) * L
                 for q in range(L):
-                    r[o + q] = rb[o + q] - e[o + q] * rb[o_a0 + q] + lam * pb[o + q]
+                    r[o + q] = rb[o + q] - e[o + q] * rb[o_a0 + q] + lam[u] * pb[o + q]
         for j in range(K):
             o = (j * K + j) * L
+            lj = lam[j % m]
             for q in range(L):
-                g[o + q] += lam
+                g[o + q] += lj
 
     @numba.njit(cache=True, error_model="numpy")
     def _cholesky_solve_lanes(G, rhs, bad):
@@ -556,7 +561,7 @@ if HAVE_NUMBA:
         return x
 
     @numba.njit(cache=True)
-    def _fit_linear_jit(C, W, X, t, wts, y0, a0, ridge):
+    def _fit_linear_jit(C, W, X, t, wts, y0, a0, ridge, slope_ridge):
         P, R, n = C.shape
         N = X.shape[0]
         m = n + 1
@@ -597,7 +602,11 @@ if HAVE_NUMBA:
                 for v in range(u, m):
                     Q[s, qidx[u, v]] = Z[s, u] * Z[s, v] * wts[s]
                 ZT[s, u] = Z[s, u] * (wts[s] * t[s])
-        lam = ridge * neff / K + 1e-12
+        # the ridge of each of a rule's m unknowns: its output center, then its n slopes
+        lam = np.empty(m)
+        lam[0] = ridge * neff / K + 1e-12
+        for u in range(1, m):
+            lam[u] = ridge * neff / K * slope_ridge + 1e-12
         theta = np.empty((P, K))
         cost = np.empty(P)
         unf = np.empty(P, dtype=np.int64)
@@ -704,7 +713,7 @@ if HAVE_NUMBA:
         return y_out, a_out, cost, unf
 
 
-def fit_linear(centers, widths, prior_outputs, prior_slopes, X, t, ridge, weights=None):
+def fit_linear(centers, widths, prior_outputs, prior_slopes, X, t, ridge, weights=None, slope_ridge=1.0):
     """First-order consequents by ridge least squares for every chromosome (compiled if possible).
 
     ``weights`` (N,), optional: per-row weights of the squared errors (the cost is then the
@@ -722,6 +731,7 @@ def fit_linear(centers, widths, prior_outputs, prior_slopes, X, t, ridge, weight
     y0 = np.asarray(prior_outputs, dtype=np.float64)
     a0 = np.asarray(prior_slopes, dtype=np.float64)
     if not HAVE_NUMBA:
-        return fit_linear_reference(C, W, y0, a0, X, t, ridge, weights)
+        return fit_linear_reference(C, W, y0, a0, X, t, ridge, weights, slope_ridge)
     wts = np.ones(X.shape[0]) if weights is None else np.ascontiguousarray(weights, dtype=np.float64)
-    return _fit_linear_jit(C, W, X, t, wts, np.ascontiguousarray(y0), np.ascontiguousarray(a0), float(ridge))
+    y0, a0 = np.ascontiguousarray(y0), np.ascontiguousarray(a0)
+    return _fit_linear_jit(C, W, X, t, wts, y0, a0, float(ridge), float(slope_ridge))

@@ -103,6 +103,7 @@ def settings_dict(scenario: Scenario) -> dict:
                 "mode": ident.mode,
                 "consequent": ident.consequent,
                 "ridge": ident.ridge,
+                "slope_ridge": ident.slope_ridge,
                 "init": ident.init,
                 "window": loop.window,
                 "generations_per_sample": loop.generations_per_sample,
@@ -119,6 +120,7 @@ def settings_dict(scenario: Scenario) -> dict:
             "voltage_limit": loop.voltage_limit,
             "controller": loop.controller,
             "catch": asdict(loop.catch),
+            "detect": asdict(loop.detect),
         }
     )
 
@@ -161,6 +163,7 @@ def summarize_run(scenario: Scenario, result: RunResult) -> dict:
             "rejected_samples": stats.sensor[2],
             "stuck_samples": stats.sensor[3],
             "catch_samples": result.catch_samples,
+            "change_detections": list(result.detections),
             "ms_per_sample": result.ms_per_sample,
             "real_time_ratio": (loop.dt * 1e3) / result.ms_per_sample if result.ms_per_sample > 0 else None,
             "samples": result.n,

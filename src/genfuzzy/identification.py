@@ -254,6 +254,7 @@ def fit_scaling(X: np.ndarray, margin: float = 0.1) -> InputScaling:
 #: The identifier's real-valued settings (each a finite number in [0, 1e6]).
 NUMERIC_SETTINGS = (
     "ridge",
+    "slope_ridge",
     "init_width",
     "center_sigma",
     "width_sigma",
@@ -282,6 +283,12 @@ class IdentifierConfig:
     ridge : float
         Hybrid only: weight of the pull of each output center toward its current value, relative
         to the mean firing mass; keeps rules the data does not reach where they were.
+    slope_ridge : float
+        Linear consequents only: the ridge on every slope as a multiple of the ridge on the
+        output centers (1: the same pull on every unknown). A rule's slope columns
+        ``phi_L (x - c_L)`` carry far less mass than its output column ``phi_L`` (on the online
+        window about 0.1-0.5 against 3-10), so with one ridge for all the slopes barely move
+        from their prior; below 1 they follow the data (README, "the slope ridge").
     init : {"diagonal", "data", "grid"}
         Initial rule centers. ``diagonal``: the paper's "60 equally spaced membership functions",
         rule L at the same equally spaced position on every (normalized) input. ``data``: rule L
@@ -303,6 +310,7 @@ class IdentifierConfig:
     mode: str = "hybrid"
     consequent: str = "linear"
     ridge: float = 0.1
+    slope_ridge: float = 1.0
     init: str = "data"
     init_width: float = 1.5
     center_sigma: float = 0.02
@@ -338,7 +346,7 @@ class IdentifierConfig:
             raise ValueError(f"identifier.init must be 'diagonal', 'data' or 'grid', got {self.init!r}")
         for name in NUMERIC_SETTINGS:
             value = getattr(self, name)
-            positive = name not in ("ridge", "center_sigma", "width_sigma", "output_sigma")
+            positive = name not in ("ridge", "slope_ridge", "center_sigma", "width_sigma", "output_sigma")
             bad = isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value)
             if bad or value < 0 or (positive and value == 0) or value > 1e6:
                 rng = "(0, 1e6]" if positive else "[0, 1e6]"
@@ -483,7 +491,9 @@ def evaluate_genes(
         if a is not None:
             a_prior = np.broadcast_to(prior[1], a.shape)
     if config.linear:
-        y, a, cost, unfired = fit_linear(c, w, y_prior, a_prior, Xn, t, config.ridge, weights)
+        y, a, cost, unfired = fit_linear(
+            c, w, y_prior, a_prior, Xn, t, config.ridge, weights, config.slope_ridge
+        )
         genes = config.encode(c, w, y, a)
     elif config.mode == "hybrid":
         y, cost, unfired = fit_outputs(c, w, y_prior, Xn, t, config.ridge)

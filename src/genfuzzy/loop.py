@@ -150,6 +150,55 @@ class CatchConfig:
 
 
 @dataclass(frozen=True)
+class DetectConfig:
+    """The change detector: forget the window when the plant has changed (beyond the paper).
+
+    Why: the sliding window keeps the old plant's rows for ``window`` samples after a sudden load
+    change, and where the controller queries the model (the reference's plateaus) those stale rows
+    are the only data, so the old voltage holds the arm off the reference until they leave (at
+    4 kg the voltage stayed at 18-20 V against the 33 V needed for the whole first period).
+
+    Every sample, before the new row enters the window, the best chromosome predicts its target
+    (the innovation ``e = u - f(x)``); an exponential average of ``e**2`` with time constant
+    ``time_constant`` (s) is compared with the best chromosome's cost on the window (its mean
+    squared error, not below ``floor`` V^2). When the average exceeds ``ratio`` times that for
+    ``confirm`` samples in a row, every row then in the window has its weight multiplied by
+    ``discount`` (rows pushed afterwards weigh 1). The detector rests for ``holdoff`` s after the
+    start (the warm-start model meeting closed-loop data is no change of the plant) and after
+    every detection.
+    ``ratio = 0`` turns it off (the default and the paper). Measured in the README ("the change
+    detector").
+    """
+
+    ratio: float = 0.0
+    time_constant: float = 0.5
+    confirm: int = 5
+    holdoff: float = 20.0
+    floor: float = 0.01
+    discount: float = 0.001
+
+    def __post_init__(self):
+        for name, low, high, low_open in (
+            ("ratio", 0.0, 1e6, False),
+            ("time_constant", 0.0, 1e4, True),
+            ("holdoff", 0.0, 1e6, False),
+            ("floor", 0.0, 1e6, True),
+            ("discount", 0.0, 1.0, False),
+        ):
+            v = getattr(self, name)
+            ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+            if not ok or v < low or v > high or (low_open and v == low):
+                interval = f"({low:g}, {high:g}]" if low_open else f"[{low:g}, {high:g}]"
+                raise ValueError(f"detect.{name} must be a finite number in {interval}, got {v!r}")
+        if (
+            isinstance(self.confirm, bool)
+            or not isinstance(self.confirm, int)
+            or not 1 <= self.confirm <= 1000
+        ):
+            raise ValueError(f"detect.confirm must be an integer in [1, 1000], got {self.confirm!r}")
+
+
+@dataclass(frozen=True)
 class FaultConfig:
     """Sensor faults injected into the measurement (for robustness studies; off by default).
 
@@ -246,6 +295,9 @@ class LoopConfig:
         voltage actually applied, so it still identifies the plant's inverse.
     catch : CatchConfig
         The velocity brake for a runaway arm (fuzzy controller only; ``speed = 0``: off).
+    detect : DetectConfig
+        The change detector that forgets the window after a sudden change of the plant (fuzzy
+        controller with online learning only; ``ratio = 0``: off).
     angle_bound : float
         |theta| beyond which the plant is declared diverged (rad).
     faults : FaultConfig
@@ -288,6 +340,7 @@ class LoopConfig:
     pid_gains: tuple = (5.0, 20.0, 5.0)
     feedback_gains: tuple = (0.0, 0.0)
     catch: CatchConfig = field(default_factory=CatchConfig)
+    detect: DetectConfig = field(default_factory=DetectConfig)
     angle_bound: float = 1e4
     faults: FaultConfig = field(default_factory=FaultConfig)
     sensor_max_jump: float = 1.0
@@ -337,6 +390,7 @@ class RunResult:
     stats: object = None
     timeseries: object = None
     catch_samples: int = 0
+    detections: tuple = ()
 
     @property
     def n(self) -> int:
@@ -574,6 +628,12 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None, log=None, o
     catch_run = 0  # consecutive samples with the speed error beyond the catch threshold, signed
     since_catch = math.inf  # samples since the catch last braked
     catch_samples = 0
+    detect = config.detect
+    det_gain = min(1.0, dt / detect.time_constant)
+    det_level = math.nan  # exponential average of the squared innovation (V^2)
+    det_run = 0
+    det_rest = int(round(detect.holdoff / dt))  # samples left in the hold-off (also after the start)
+    detections = []
     loop_start = time.perf_counter()
     k = 0
     for k in range(n):
@@ -625,7 +685,24 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None, log=None, o
                 lags_valid = False  # the row or its target holds a braking sample
             if config.generations_per_sample > 0 and k >= spec.first_row + 1 and lags_valid:
                 row = regressor_rows(yf_h, uf_h, i, spec, dt)
-                window.push(ident.scaling.apply(row), uf_h[i - lead])
+                row_n = ident.scaling.apply(row)
+                if detect.ratio > 0:
+                    innovation = uf_h[i - lead] - ident.best_output(row_n)[0]
+                    e2 = innovation * innovation
+                    det_level = e2 if math.isnan(det_level) else det_level + det_gain * (e2 - det_level)
+                    if det_rest > 0:
+                        det_rest -= 1
+                        det_run = 0
+                    elif det_level > detect.ratio * max(ident.state.best_cost, detect.floor):
+                        det_run += 1
+                        if det_run >= detect.confirm:
+                            window.discount(detect.discount)
+                            detections.append(tk)
+                            det_run = 0
+                            det_rest = int(round(detect.holdoff / dt))
+                    else:
+                        det_run = 0
+                window.push(row_n, uf_h[i - lead])
                 Xw, tw = window.view()
                 weights = None if decay is None else decay[window.ages()]
                 own = window.weights()
@@ -729,4 +806,5 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None, log=None, o
         loop_seconds=loop_seconds,
         warm_start=warm_info,
         catch_samples=catch_samples,
+        detections=tuple(detections),
     )

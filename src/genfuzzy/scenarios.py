@@ -15,7 +15,7 @@ from pathlib import Path
 
 from .genetic import GAConfig
 from .identification import NUMERIC_SETTINGS, IdentifierConfig, RegressorSpec
-from .loop import CatchConfig, Disturbance, ExcitationConfig, FaultConfig, LoopConfig
+from .loop import CatchConfig, DetectConfig, Disturbance, ExcitationConfig, FaultConfig, LoopConfig
 from .plant import ArmParams
 from .reference import ReferenceConfig
 
@@ -55,6 +55,7 @@ TABLES = (
     "pid",
     "feedback",
     "catch",
+    "detect",
     "faults",
 )
 FAULT_KEYS = {"dropout_rate": 0.0, "spike_rate": 0.0, "spike_size": 0.5, "stuck_at": None, "stuck_for": 0.0}
@@ -69,6 +70,7 @@ IDENTIFIER_KEYS = {
     "mode": "hybrid",
     "consequent": "linear",
     "ridge": 0.1,
+    "slope_ridge": 1.0,
     "init": "data",
     "init_width": 1.5,
     "center_sigma": 0.02,
@@ -90,6 +92,15 @@ PID_KEYS = {"kp": 5.0, "ki": 20.0, "kd": 5.0}  # grid-tuned at 2 kg, see README
 FEEDBACK_KEYS = {"kp": 0.0, "kd": 0.0}
 #: The catch (genfuzzy.loop.CatchConfig); the paper preset turns it off (speed 0).
 CATCH_KEYS = {"speed": 2.0, "gain": 10.0, "confirm": 3, "release": 0.5, "learn": True, "discount": 0.05}
+#: The change detector (genfuzzy.loop.DetectConfig); off (ratio 0) by default and in the paper preset.
+DETECT_KEYS = {
+    "ratio": 0.0,
+    "time_constant": 0.5,
+    "confirm": 5,
+    "holdoff": 20.0,
+    "floor": 0.01,
+    "discount": 0.001,
+}
 CONTROLLERS = ("fuzzy", "pid", "exact")
 #: Largest value accepted for any plant parameter (SI units): beyond it nothing physical is left.
 PLANT_MAX = 1e6
@@ -381,6 +392,20 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
         discount=float(_number("catch.discount", catch_values["discount"], low=0, high=1)),
     )
 
+    detect_data = data.get("detect", {})
+    _check_keys("detect", detect_data, DETECT_KEYS)
+    det = {**DETECT_KEYS, **detect_data}
+    detect = DetectConfig(
+        ratio=float(_number("detect.ratio", det["ratio"], low=0, high=1e6)),
+        time_constant=float(
+            _number("detect.time_constant", det["time_constant"], low=0, low_open=True, high=1e4)
+        ),
+        confirm=int(_number("detect.confirm", det["confirm"], low=1, high=1000, integer=True)),
+        holdoff=float(_number("detect.holdoff", det["holdoff"], low=0, high=1e6)),
+        floor=float(_number("detect.floor", det["floor"], low=0, low_open=True, high=1e6)),
+        discount=float(_number("detect.discount", det["discount"], low=0, high=1)),
+    )
+
     dist_list = data.get("disturbance", [])
     if isinstance(dist_list, dict):
         dist_list = [dist_list]
@@ -453,6 +478,7 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
         pid_gains=(float(pid["kp"]), float(pid["ki"]), float(pid["kd"])),
         feedback_gains=(float(fb["kp"]), float(fb["kd"])),
         catch=catch,
+        detect=detect,
         faults=FaultConfig(
             **{k: (None if v is None else float(v)) for k, v in {**FAULT_KEYS, **fault_data}.items()}
         ),
