@@ -380,3 +380,51 @@ def test_detector_fires_on_every_change_after_its_holdoff():
     times = np.array(res.detections)
     assert times.size >= 3
     assert times[0] >= 3.0 and np.all(np.diff(times) >= 3.0 - 1e-9)
+
+
+def test_detector_rule_recomputed_from_the_innovations(monkeypatch):
+    """The detections equal those of the rule recomputed here from the identifier's own
+    predictions: the innovation u - f(x) of every new row (the first best_output call of a
+    sample), its exponential average, the best cost at that moment, confirm and hold-off."""
+    from genfuzzy.identification import Identifier
+
+    calls = []  # (row, prediction, best cost) of every best_output call, in order
+    original = Identifier.best_output
+
+    def spy(self, xn):
+        out = original(self, xn)
+        calls.append((np.array(xn), out[0], self.state.best_cost))
+        return out
+
+    monkeypatch.setattr(Identifier, "best_output", spy)
+    det = {"ratio": 20.0, "holdoff": 3.0, "confirm": 4, "time_constant": 0.4}
+    data = {
+        **CATCH_BASE,
+        "detect": det,
+        "catch": {"speed": 0.0},
+        "disturbance": [{"time": 12.0, "mass": 4.0}],
+    }
+    sc = scenario_from_mapping(data, "t")
+    res = run_online(sc.loop, 0)
+    dt, lead = sc.loop.dt, sc.loop.identifier.regressor.lead
+    first = sc.loop.identifier.regressor.first_row + 1
+    n = res.n
+    # samples k >= first make two calls (the innovation, then the control); earlier ones one
+    assert len(calls) == first + 2 * (n - first)
+    innov = [calls[first + 2 * j] for j in range(n - first)]
+    gain = dt / det["time_constant"]
+    level, run, rest, found = None, 0, int(round(det["holdoff"] / dt)), []
+    for j, (_, pred, cost) in enumerate(innov):
+        k = first + j
+        e2 = (res.u[k - lead] - pred) ** 2
+        level = e2 if level is None else level + gain * (e2 - level)
+        if rest > 0:
+            rest, run = rest - 1, 0
+        elif level > det["ratio"] * max(cost, 0.01):
+            run += 1
+            if run >= det["confirm"]:
+                found.append(k * dt)
+                run, rest = 0, int(round(det["holdoff"] / dt))
+        else:
+            run = 0
+    assert found and found == list(res.detections)
