@@ -475,8 +475,8 @@ ACCEPTED_HUGE = {
 
 def _setting_pattern(path: str) -> str:
     table, _, key = path.rpartition(".")
-    if table == "ga":  # the GA's messages read "ga: elite must ..."
-        return rf"\bga\b.*\b{key}\b"
+    if table == "ga":  # the GA's own checks, named as the file does: "ga.elite must ..."
+        return rf"(?<![\w.])ga\.{key}\b"
     if table == "disturbance":
         return rf"disturbance\[0\]\.{key}\b"
     return rf"(?<![\w.]){re.escape(path)}\b"

@@ -244,7 +244,11 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
             {"preset": ga_data.get("preset", preset), **{k: v for k, v in ga_data.items() if k != "preset"}}
         )
     except (ValueError, TypeError) as exc:
-        raise ValueError(f"ga: {exc}") from None
+        # GAConfig names its fields bare ("elite must ..."): name them as the file does, ga.elite
+        msg = str(exc)
+        field_name = msg.split(" ", 1)[0]
+        known = {f.name for f in fields(GAConfig)}
+        raise ValueError(f"ga.{msg}" if field_name in known else f"ga: {msg}") from None
     reg = base_ident.regressor
     reg_kwargs = {}
     for key in ("y_lags", "u_lags"):
