@@ -273,3 +273,31 @@ def test_best_output_equals_the_best_systems_evaluation(consequent):
         assert got == float(want[0]) and got_unfired == bool(want_unfired[0])
         unfired_seen |= got_unfired
     assert unfired_seen
+
+
+def test_slope_ridge_reaches_the_least_squares(monkeypatch):
+    """``identifier.slope_ridge`` from a scenario file is the factor evaluate_genes hands to the
+    least squares (whose result against a dense oracle is tested in test_hybrid)."""
+    from dataclasses import replace
+
+    import genfuzzy.identification as ident_mod
+    from genfuzzy.scenarios import scenario_from_mapping
+
+    cfg = scenario_from_mapping({"identifier": {"slope_ridge": 0.1}}).loop.identifier
+    assert cfg.slope_ridge == 0.1
+    rng = np.random.default_rng(5)
+    X = rng.uniform(0, 1, (120, cfg.n_inputs))
+    t = 10 * np.sin(3 * X[:, 0]) + 4 * X[:, 1] * X[:, 2]
+    genes = initial_population(cfg, X, t, rng)
+    cost_one, _, _ = ident_mod.evaluate_genes(genes, X, t, replace(cfg, slope_ridge=1.0))
+    seen = []
+    original = ident_mod.fit_linear
+
+    def spy(*args, **kwargs):
+        seen.append(args[8])
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(ident_mod, "fit_linear", spy)
+    cost_low, _, _ = ident_mod.evaluate_genes(genes, X, t, cfg)
+    assert seen == [0.1]
+    assert not np.array_equal(cost_low, cost_one)
