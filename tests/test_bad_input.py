@@ -265,6 +265,8 @@ INCONSISTENT = [
     _case("detect.holdoff-negative", _tiny(detect={"holdoff": -1.0}), r"detect\.holdoff"),
     _case("detect.floor-zero", _tiny(detect={"floor": 0.0}), r"detect\.floor"),
     _case("detect.discount-above-one", _tiny(detect={"discount": 1.5}), r"detect\.discount"),
+    _case("detect.rescale-negative", _tiny(detect={"rescale": -1.0}), r"detect\.rescale"),
+    _case("detect.rescale-string", _tiny(detect={"rescale": "10"}), r"detect\.rescale"),
     _case(
         "identifier.slope_ridge-negative", _tiny(identifier={"slope_ridge": -0.1}), r"identifier\.slope_ridge"
     ),

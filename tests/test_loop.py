@@ -428,3 +428,88 @@ def test_detector_rule_recomputed_from_the_innovations(monkeypatch):
         else:
             run = 0
     assert found and found == list(res.detections)
+
+
+def test_detector_rescales_the_prior_by_the_least_squares_gain(monkeypatch):
+    """With ``rescale``: after a detection the prior handed to the least squares is the prior
+    held at the detection times g = sum(u f) / sum(f f) over the rows pushed since, f the best
+    chromosome's rules with the held consequents (recomputed here with the public evaluator);
+    once the rescale has run out, the slow average goes on from the rescaled prior."""
+    from genfuzzy.identification import Identifier
+    from genfuzzy.tsk import evaluate_linear
+
+    calls = []
+    original = Identifier.generation
+
+    def spy(self, Xn, t, rng, *, moved, weights=None, prior=None):
+        if t.size == 100:
+            calls.append(
+                (
+                    Xn.copy(),
+                    t.copy(),
+                    None if weights is None else weights.copy(),
+                    prior,
+                    self.state.best_genes.copy(),
+                    self.config,
+                )
+            )
+        return original(self, Xn, t, rng, moved=moved, weights=weights, prior=prior)
+
+    monkeypatch.setattr(Identifier, "generation", spy)
+    detect = {"ratio": 20.0, "holdoff": 6.0, "discount": 0.125, "rescale": 2.0}
+    data = {
+        **CATCH_BASE,
+        "detect": detect,
+        "catch": {"speed": 0.0},
+        "disturbance": [{"time": 12.0, "mass": 4.0}],
+    }
+    sc = scenario_from_mapping(data, "t")
+    res = run_online(sc.loop, 0)
+    assert len(res.detections) == 1
+    dt = sc.loop.dt
+    k_det = int(round(res.detections[0] / dt))
+    first = sc.loop.identifier.regressor.first_row + 1
+    j0 = k_det - first  # the detecting sample's call: one new row, no rescale yet
+    base = calls[j0][3]
+    steps = int(round(2.0 / dt))
+    gains = []
+    for j in range(j0 + 2, j0 + steps + 1):  # three or more rows since the detection
+        Xn, t, w, prior, genes, cfg = calls[j]
+        new = w == 1.0
+        assert new.sum() == j - j0 + 1
+        c, wd, _, _ = cfg.decode(genes)
+        f = evaluate_linear(c[None], wd[None], base[0][None], base[1][None], Xn[new])[0]
+        g = min(10.0, max(0.1, float(t[new] @ f) / float(f @ f)))
+        np.testing.assert_allclose(prior[0], g * base[0], rtol=1e-12, atol=0)
+        np.testing.assert_allclose(prior[1], g * base[1], rtol=1e-12, atol=0)
+        gains.append(g)
+    assert len(set(gains)) > 1 and all(0.1 <= g <= 10.0 for g in gains)  # refitted every sample
+    # after the rescale the slow average resumes from the last rescaled prior
+    after = calls[j0 + steps + 2][3]
+    assert not np.allclose(after[0], gains[-1] * base[0], rtol=1e-9)
+
+
+def test_rescale_gain_matches_the_physics_of_the_load_change(monkeypatch):
+    """2 -> 4 kg with the default identifier: the fitted gain settles between the growth of the
+    inertia (J_total 2.5 -> 4.5 kg m^2: 1.8x) and of gravity (2x), the two terms that carry the
+    arm's inverse on the reference's transitions and plateaus."""
+    import genfuzzy.loop as loop_mod
+
+    gains = []
+    original = loop_mod._rescaled_prior
+
+    def spy(ident, base, window, rows):
+        out = original(ident, base, window, rows)
+        gains.append(float(np.median(out[0] / base[0])))
+        return out
+
+    monkeypatch.setattr(loop_mod, "_rescaled_prior", spy)
+    data = {
+        "duration": 30.0,
+        "detect": {"ratio": 50.0, "discount": 0.03, "rescale": 10.0},
+        "disturbance": [{"time": 20.0, "mass": 4.0}],
+    }
+    res = run_online(scenario_from_mapping(data, "t").loop, 4)
+    assert res.detections and 20.0 < res.detections[0] <= 20.5
+    settled = np.array(gains[60:])  # 3 s after the detection on
+    assert settled.size > 100 and np.all((settled > 1.6) & (settled < 2.2))

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from . import fuzzy
 from . import plant as plant_mod
 from .identification import (
     Identifier,
@@ -36,6 +37,7 @@ from .identification import (
 from .plant import ArmParams, PlantDivergenceError, SingleLinkArm
 from .reference import LowPassFilter, ReferenceConfig, reference_derivatives, reference_trajectory
 from .runlog import ArrayLog
+from .tsk import evaluate_linear
 
 __all__ = [
     "Disturbance",
@@ -168,6 +170,15 @@ class DetectConfig:
     every detection.
     ``ratio = 0`` turns it off (the default and the paper). Measured in the README ("the change
     detector").
+
+    With ``rescale`` > 0 (s, and the warm prior of ``ridge_target = "warm"``) the detector also
+    rescales the prior the least squares pulls toward: for ``rescale`` s after a detection the
+    prior is the one held at the detection times a gain ``g = sum(u f) / sum(f f)`` (limited to
+    [0.1, 10]), refitted every sample over the rows pushed since the detection, ``f`` the
+    prediction of the best chromosome's rules with the held prior's consequents. A load change
+    mostly scales the arm's inverse (gravity and inertia grow with the mass), so the rules the
+    new rows do not reach start near the new plant instead of the old one; afterwards the slow
+    average of the prior goes on from there.
     """
 
     ratio: float = 0.0
@@ -176,6 +187,7 @@ class DetectConfig:
     holdoff: float = 20.0
     floor: float = 0.01
     discount: float = 0.001
+    rescale: float = 0.0
 
     def __post_init__(self):
         for name, low, high, low_open in (
@@ -184,6 +196,7 @@ class DetectConfig:
             ("holdoff", 0.0, 1e6, False),
             ("floor", 0.0, 1e6, True),
             ("discount", 0.0, 1.0, False),
+            ("rescale", 0.0, 1e6, False),
         ):
             v = getattr(self, name)
             ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
@@ -485,6 +498,26 @@ class _Window:
         return (self.count - 1 - np.arange(n)) % self.size
 
 
+def _rescaled_prior(ident, base: tuple, window: _Window, rows: int) -> tuple:
+    """``base`` (outputs, slopes or None) times the gain that best maps the model of the best
+    chromosome's rules with ``base``'s consequents onto the targets of the newest ``rows`` rows
+    of ``window`` (least squares through the origin; see DetectConfig.rescale)."""
+    X, t = window.view()
+    newest = window.ages() < rows
+    Xr, tr = X[newest], t[newest]
+    c, w, _, _ = ident.config.decode(ident.state.best_genes)
+    y0, a0 = base
+    if a0 is not None:
+        f = evaluate_linear(c[None], w[None], y0[None], a0[None], Xr)[0]
+    else:
+        f = fuzzy.evaluate_population(c, w, y0, Xr)
+    ff = float(f @ f)
+    if not (ff > 0 and math.isfinite(ff)):
+        return base
+    g = min(10.0, max(0.1, float(tr @ f) / ff))
+    return (g * y0, None if a0 is None else g * a0)
+
+
 def _exact_inverse_voltage(params: ArmParams, yr_derivs: np.ndarray) -> float:
     """Equation (1) with the true parameters: V = C3 th''' + C2 th'' + C1 th' + C0."""
     th, d1, d2, d3 = yr_derivs
@@ -634,6 +667,9 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None, log=None, o
     det_run = 0
     det_rest = int(round(detect.holdoff / dt))  # samples left in the hold-off (also after the start)
     detections = []
+    rescale_base = None  # the prior held at the last detection, while the rescale lasts
+    rescale_rows = 0  # rows pushed since that detection
+    rescale_end = -1  # last sample of the rescale
     loop_start = time.perf_counter()
     k = 0
     for k in range(n):
@@ -698,11 +734,21 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None, log=None, o
                         if det_run >= detect.confirm:
                             window.discount(detect.discount)
                             detections.append(tk)
+                            if detect.rescale > 0 and prior is not None:
+                                rescale_base, rescale_rows = prior, 0
+                                rescale_end = k + int(round(detect.rescale / dt))
                             det_run = 0
                             det_rest = int(round(detect.holdoff / dt))
                     else:
                         det_run = 0
                 window.push(row_n, uf_h[i - lead])
+                if rescale_base is not None:
+                    if k > rescale_end:
+                        rescale_base = None
+                    else:
+                        rescale_rows += 1
+                        if rescale_rows >= 3:
+                            prior = _rescaled_prior(ident, rescale_base, window, rescale_rows)
                 Xw, tw = window.view()
                 weights = None if decay is None else decay[window.ages()]
                 own = window.weights()
@@ -718,7 +764,7 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None, log=None, o
                         ident.generation(Xw, tw, ga_rng, moved=(g == 0), weights=weights, prior=prior)
                     if observer is not None:
                         system = ident.best_system()
-                    if prior is not None and config.prior_time_constant > 0:
+                    if prior is not None and config.prior_time_constant > 0 and rescale_base is None:
                         _, _, yb, ab = ident.config.decode(ident.state.best_genes)
                         gain = min(1.0, dt / config.prior_time_constant)
                         prior = (

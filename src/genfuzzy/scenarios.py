@@ -100,6 +100,7 @@ DETECT_KEYS = {
     "holdoff": 20.0,
     "floor": 0.01,
     "discount": 0.001,
+    "rescale": 0.0,
 }
 CONTROLLERS = ("fuzzy", "pid", "exact")
 #: Largest value accepted for any plant parameter (SI units): beyond it nothing physical is left.
@@ -408,6 +409,7 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
         holdoff=float(_number("detect.holdoff", det["holdoff"], low=0, high=1e6)),
         floor=float(_number("detect.floor", det["floor"], low=0, low_open=True, high=1e6)),
         discount=float(_number("detect.discount", det["discount"], low=0, high=1)),
+        rescale=float(_number("detect.rescale", det["rescale"], low=0, high=1e6)),
     )
 
     dist_list = data.get("disturbance", [])
