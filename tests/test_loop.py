@@ -324,6 +324,18 @@ def test_paper_preset_has_no_catch():
 
 
 # ------------------------------------------------------------------------------ the change detector
+def _detect_run(detect):
+    """2 -> 4 kg at 12 s in the catch tests' short setup, the catch off, with these detector settings."""
+    data = {
+        **CATCH_BASE,
+        "detect": detect,
+        "catch": {"speed": 0.0},
+        "disturbance": [{"time": 12.0, "mass": 4.0}],
+    }
+    sc = scenario_from_mapping(data, "t")
+    return sc, run_online(sc.loop, 0)
+
+
 def test_detector_forgets_the_window_right_after_a_load_change(monkeypatch):
     """2 -> 4 kg at 12 s: detected within half a second; from then on the rows held at the
     detection weigh ``discount`` in the identifier's fits and newer rows weigh 1; nothing is
@@ -340,14 +352,7 @@ def test_detector_forgets_the_window_right_after_a_load_change(monkeypatch):
 
     monkeypatch.setattr(Identifier, "generation", spy)
     detect = {"ratio": 20.0, "holdoff": 6.0, "discount": 0.125}
-    data = {
-        **CATCH_BASE,
-        "detect": detect,
-        "catch": {"speed": 0.0},
-        "disturbance": [{"time": 12.0, "mass": 4.0}],
-    }
-    sc = scenario_from_mapping(data, "t")
-    res = run_online(sc.loop, 0)
+    sc, res = _detect_run(detect)
     assert res.status == "complete"
     assert len(res.detections) == 1 and 12.0 < res.detections[0] <= 12.5
     k_det = int(round(res.detections[0] / sc.loop.dt))
@@ -398,14 +403,7 @@ def test_detector_rule_recomputed_from_the_innovations(monkeypatch):
 
     monkeypatch.setattr(Identifier, "best_output", spy)
     det = {"ratio": 20.0, "holdoff": 3.0, "confirm": 4, "time_constant": 0.4}
-    data = {
-        **CATCH_BASE,
-        "detect": det,
-        "catch": {"speed": 0.0},
-        "disturbance": [{"time": 12.0, "mass": 4.0}],
-    }
-    sc = scenario_from_mapping(data, "t")
-    res = run_online(sc.loop, 0)
+    sc, res = _detect_run(det)
     dt, lead = sc.loop.dt, sc.loop.identifier.regressor.lead
     first = sc.loop.identifier.regressor.first_row + 1
     n = res.n
@@ -457,14 +455,7 @@ def test_detector_rescales_the_prior_by_the_least_squares_gain(monkeypatch):
 
     monkeypatch.setattr(Identifier, "generation", spy)
     detect = {"ratio": 20.0, "holdoff": 6.0, "discount": 0.125, "rescale": 2.0}
-    data = {
-        **CATCH_BASE,
-        "detect": detect,
-        "catch": {"speed": 0.0},
-        "disturbance": [{"time": 12.0, "mass": 4.0}],
-    }
-    sc = scenario_from_mapping(data, "t")
-    res = run_online(sc.loop, 0)
+    sc, res = _detect_run(detect)
     assert len(res.detections) == 1
     dt = sc.loop.dt
     k_det = int(round(res.detections[0] / dt))
