@@ -25,6 +25,8 @@ BASE = {"duration": 140.0, "disturbance": [{"time": 60.0, "mass": 4.0}]}
 #: label -> (what it tests, settings changed from the defaults)
 VARIANTS = {
     "default": ("genfuzzy's defaults", {}),
+    "no-detector": ("change detector off (the previous default)", {"detect.ratio": 0.0}),
+    "detect-no-rescale": ("change detector without the rescaled prior", {"detect.rescale": 0.0}),
     "lead-1": ("regressor: outputs only with the paper's lead 1", {"identifier.lead": 1}),
     "past-voltages": ("regressor: past voltages u(k-3), u(k-4) added", {"identifier.u_lags": [3, 4]}),
     "paper-preset": ("the paper's whole configuration", {"identifier.preset": "paper"}),
@@ -86,6 +88,8 @@ VARIANTS = {
 #: Run order (cheap and most telling first; a stopped study resumes where it was).
 ORDER = [
     "default",
+    "no-detector",
+    "detect-no-rescale",
     "lead-1",
     "past-voltages",
     "paper-preset",

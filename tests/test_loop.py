@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from genfuzzy.experiments import pose_output, summarize_run
-from genfuzzy.loop import RunResult, run_online
+from genfuzzy.loop import DetectConfig, RunResult, run_online
 from genfuzzy.scenarios import scenario_from_mapping
 
 TINY = {
@@ -367,16 +367,21 @@ def test_detector_forgets_the_window_right_after_a_load_change(monkeypatch):
     assert summary["change_detections"] == list(res.detections)
 
 
-def test_detector_off_by_default_and_silent_while_tracking():
-    """Off (ratio 0) by default; on, it does not fire in a run without a change, which is then
-    bit-identical to the run without it (the innovation is computed, nothing acts on it)."""
-    assert scenario_from_mapping({}).loop.detect.ratio == 0.0
+def test_detector_on_by_default_off_in_the_paper_preset_and_silent_while_tracking():
+    """On by default (ratio 50, discount 0.03, rescale 10 s), off (ratio 0) in the paper preset;
+    on, it does not fire in a run without a change, which is then bit-identical to the run
+    without it (the innovation is computed, nothing acts on it)."""
+    default = scenario_from_mapping({}).loop.detect
+    assert (default.ratio, default.discount, default.rescale) == (50.0, 0.03, 10.0)
+    assert default == DetectConfig()  # the library's default is the scenario file's
     assert scenario_from_mapping({"identifier": {"preset": "paper"}}).loop.detect.ratio == 0.0
-    _, off = _catch_run()
+    _, off = _catch_run(detect={"ratio": 0.0})
     _, on = _catch_run(detect={"ratio": 20.0, "holdoff": 2.0})
-    assert off.detections == on.detections == ()
+    _, by_default = _catch_run()
+    assert off.detections == on.detections == by_default.detections == ()
     for name in ("theta", "u", "best_cost"):
         assert np.array_equal(getattr(off, name), getattr(on, name), equal_nan=True)
+        assert np.array_equal(getattr(off, name), getattr(by_default, name), equal_nan=True)
 
 
 def test_detector_fires_on_every_change_after_its_holdoff():

@@ -168,8 +168,9 @@ class DetectConfig:
     ``discount`` (rows pushed afterwards weigh 1). The detector rests for ``holdoff`` s after the
     start (the warm-start model meeting closed-loop data is no change of the plant) and after
     every detection.
-    ``ratio = 0`` turns it off (the default and the paper). Measured in the README ("the change
-    detector").
+    ``ratio = 0`` turns it off (the paper preset does; the default is on since it was measured
+    to recover the 4 kg change in 3 periods in 10 of 10 seeds against 6 of 10). Measured in the
+    README ("the change detector").
 
     With ``rescale`` > 0 (s, and the warm prior of ``ridge_target = "warm"``) the detector also
     rescales the prior the least squares pulls toward: for ``rescale`` s after a detection the
@@ -181,13 +182,13 @@ class DetectConfig:
     average of the prior goes on from there.
     """
 
-    ratio: float = 0.0
+    ratio: float = 50.0
     time_constant: float = 0.5
     confirm: int = 5
     holdoff: float = 20.0
     floor: float = 0.01
-    discount: float = 0.001
-    rescale: float = 0.0
+    discount: float = 0.03
+    rescale: float = 10.0
 
     def __post_init__(self):
         for name, low, high, low_open in (

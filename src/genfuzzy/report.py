@@ -16,6 +16,7 @@ COLUMNS = (
     ("max_abs_voltage", "max abs V"),
     ("unfired_samples", "unfired"),
     ("catch_samples", "caught"),
+    ("change_detections", "detected at (s)"),
     ("ms_per_sample", "ms/sample"),
     ("status", "status"),
 )
@@ -30,6 +31,8 @@ def _fmt(v) -> str:
         return "never" if v is None else ""
     if isinstance(v, float):
         return f"{v:.4g}"
+    if isinstance(v, (list, tuple)):
+        return ", ".join(f"{x:.4g}" for x in v) if v else "-"
     return str(v)
 
 
@@ -125,7 +128,9 @@ def write_paper_report(out_dir, data: dict, scenarios: dict, seeds) -> Path:
         "## Control (Figs. 10-16)",
         "",
         "`caught`: samples on which the catch (a velocity brake for a runaway arm, beyond the paper;"
-        " README) acted; 0 means the run is the paper's pure inverse control throughout.",
+        " README) acted; 0 means the run is the paper's pure inverse control throughout."
+        " `detected at`: the times at which the change detector (beyond the paper; README) forgot"
+        " the identifier's window and rescaled its prior.",
         "",
         metrics_table(data["scenarios"]),
         "",
@@ -134,17 +139,21 @@ def write_paper_report(out_dir, data: dict, scenarios: dict, seeds) -> Path:
         lines += [
             "### Over seeds (median / worst)",
             "",
-            "| scenario | RMSE nominal | RMSE final | recovery (s) |",
-            "|---|---|---|---|",
+            "| scenario | RMSE nominal | RMSE after change | RMSE final | recovery (s) |",
+            "|---|---|---|---|---|",
         ]
         stats = {
             k: seed_statistics(data["scenarios"], k)
-            for k in ("rmse_nominal", "rmse_final", "recovery_time_s")
+            for k in ("rmse_nominal", "rmse_after_change", "rmse_final", "recovery_time_s")
         }
         for name in stats["rmse_final"]:
+            changed = stats["rmse_after_change"][name]["median"] is not None
             cells = []
-            for k in ("rmse_nominal", "rmse_final", "recovery_time_s"):
+            for k in ("rmse_nominal", "rmse_after_change", "rmse_final", "recovery_time_s"):
                 st = stats[k][name]
+                if k in ("rmse_after_change", "recovery_time_s") and not changed:
+                    cells.append("-")  # no change in this scenario
+                    continue
                 cells.append(f"{_fmt(st['median'])} / {_fmt(st['worst'])}")
             lines.append(f"| {name} | " + " | ".join(cells) + " |")
         lines.append("")

@@ -92,15 +92,15 @@ PID_KEYS = {"kp": 5.0, "ki": 20.0, "kd": 5.0}  # grid-tuned at 2 kg, see README
 FEEDBACK_KEYS = {"kp": 0.0, "kd": 0.0}
 #: The catch (genfuzzy.loop.CatchConfig); the paper preset turns it off (speed 0).
 CATCH_KEYS = {"speed": 2.0, "gain": 10.0, "confirm": 3, "release": 0.5, "learn": True, "discount": 0.05}
-#: The change detector (genfuzzy.loop.DetectConfig); off (ratio 0) by default and in the paper preset.
+#: The change detector (genfuzzy.loop.DetectConfig); the paper preset turns it off (ratio 0).
 DETECT_KEYS = {
-    "ratio": 0.0,
+    "ratio": 50.0,
     "time_constant": 0.5,
     "confirm": 5,
     "holdoff": 20.0,
     "floor": 0.01,
-    "discount": 0.001,
-    "rescale": 0.0,
+    "discount": 0.03,
+    "rescale": 10.0,
 }
 CONTROLLERS = ("fuzzy", "pid", "exact")
 #: Largest value accepted for any plant parameter (SI units): beyond it nothing physical is left.
@@ -399,7 +399,7 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
 
     detect_data = data.get("detect", {})
     _check_keys("detect", detect_data, DETECT_KEYS)
-    det = {**DETECT_KEYS, **detect_data}
+    det = {**DETECT_KEYS, **({"ratio": 0.0} if preset == "paper" else {}), **detect_data}
     detect = DetectConfig(
         ratio=float(_number("detect.ratio", det["ratio"], low=0, high=1e6)),
         time_constant=float(
