@@ -267,6 +267,9 @@ INCONSISTENT = [
     _case("detect.discount-above-one", _tiny(detect={"discount": 1.5}), r"detect\.discount"),
     _case("detect.rescale-negative", _tiny(detect={"rescale": -1.0}), r"detect\.rescale"),
     _case("detect.rescale-string", _tiny(detect={"rescale": "10"}), r"detect\.rescale"),
+    _case("detect.filter_scale-zero", _tiny(detect={"filter_scale": 0.0}), r"detect\.filter_scale"),
+    _case("detect.filter_scale-huge", _tiny(detect={"filter_scale": 1e4}), r"detect\.filter_scale"),
+    _case("detect.filter_scale-nan", _tiny(detect={"filter_scale": math.nan}), r"detect\.filter_scale"),
     _case(
         "identifier.slope_ridge-negative", _tiny(identifier={"slope_ridge": -0.1}), r"identifier\.slope_ridge"
     ),

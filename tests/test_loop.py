@@ -324,10 +324,11 @@ def test_paper_preset_has_no_catch():
 
 
 # ------------------------------------------------------------------------------ the change detector
-def _detect_run(detect):
+def _detect_run(detect, **extra):
     """2 -> 4 kg at 12 s in the catch tests' short setup, the catch off, with these detector settings."""
     data = {
         **CATCH_BASE,
+        **extra,
         "detect": detect,
         "catch": {"speed": 0.0},
         "disturbance": [{"time": 12.0, "mass": 4.0}],
@@ -372,7 +373,7 @@ def test_detector_on_by_default_off_in_the_paper_preset_and_silent_while_trackin
     on, it does not fire in a run without a change, which is then bit-identical to the run
     without it (the innovation is computed, nothing acts on it)."""
     default = scenario_from_mapping({}).loop.detect
-    assert (default.ratio, default.discount, default.rescale) == (50.0, 0.03, 10.0)
+    assert (default.ratio, default.discount, default.rescale, default.filter_scale) == (50.0, 0.03, 10.0, 0.4)
     assert default == DetectConfig()  # the library's default is the scenario file's
     assert scenario_from_mapping({"identifier": {"preset": "paper"}}).loop.detect.ratio == 0.0
     _, off = _catch_run(detect={"ratio": 0.0})
@@ -431,6 +432,24 @@ def test_detector_rule_recomputed_from_the_innovations(monkeypatch):
         else:
             run = 0
     assert found and found == list(res.detections)
+
+
+def test_detector_filter_scale_applies_only_under_the_measurement_filter():
+    """Under the measurement filter the detector fires at ratio * filter_scale: the run equals
+    the one with that product as its ratio and no scale; without the filter the scale changes
+    nothing (bit-identical runs)."""
+    filt = {"measurement_filter": 10.0, "measurement_filter_order": 5}
+    _, scaled = _detect_run({"ratio": 40.0, "filter_scale": 0.125, "holdoff": 6.0}, **filt)
+    _, product = _detect_run({"ratio": 5.0, "filter_scale": 1.0, "holdoff": 6.0}, **filt)
+    _, unscaled = _detect_run({"ratio": 40.0, "filter_scale": 1.0, "holdoff": 6.0}, **filt)
+    assert len(scaled.detections) >= 2 and scaled.detections == product.detections
+    assert unscaled.detections != scaled.detections  # the scale acted
+    _, plain_scaled = _detect_run({"ratio": 50.0, "filter_scale": 0.4})
+    _, plain = _detect_run({"ratio": 50.0, "filter_scale": 1.0})
+    assert plain_scaled.detections == plain.detections
+    for name in ("theta", "u", "best_cost"):
+        assert np.array_equal(getattr(scaled, name), getattr(product, name), equal_nan=True)
+        assert np.array_equal(getattr(plain_scaled, name), getattr(plain, name), equal_nan=True)
 
 
 def test_detector_rescales_the_prior_by_the_least_squares_gain(monkeypatch):

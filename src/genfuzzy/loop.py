@@ -168,6 +168,10 @@ class DetectConfig:
     ``discount`` (rows pushed afterwards weigh 1). The detector rests for ``holdoff`` s after the
     start (the warm-start model meeting closed-loop data is no change of the plant) and after
     every detection.
+    Under the loop's measurement filter the detector fires at ``ratio * filter_scale``: the
+    filtered rows smooth a change's first innovations over the filter's time constant, and at
+    ratio 50 it missed every 3 kg change of the suite's noise cases; at 20 (scale 0.4) it caught
+    9 of 10 with no false alarm (README, "the detector under the measurement filter").
     ``ratio = 0`` turns it off (the paper preset does; the default is on since it was measured
     to recover the 4 kg change in 3 periods in 10 of 10 seeds against 6 of 10). Measured in the
     README ("the change detector").
@@ -189,10 +193,12 @@ class DetectConfig:
     floor: float = 0.01
     discount: float = 0.03
     rescale: float = 10.0
+    filter_scale: float = 0.4
 
     def __post_init__(self):
         for name, low, high, low_open in (
             ("ratio", 0.0, 1e6, False),
+            ("filter_scale", 0.0, 1e3, True),
             ("time_constant", 0.0, 1e4, True),
             ("holdoff", 0.0, 1e6, False),
             ("floor", 0.0, 1e6, True),
@@ -664,6 +670,7 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None, log=None, o
     catch_samples = 0
     detect = config.detect
     det_gain = min(1.0, dt / detect.time_constant)
+    det_ratio = detect.ratio * (detect.filter_scale if config.measurement_filter > 0 else 1.0)
     det_level = math.nan  # exponential average of the squared innovation (V^2)
     det_run = 0
     det_rest = int(round(detect.holdoff / dt))  # samples left in the hold-off (also after the start)
@@ -723,14 +730,14 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None, log=None, o
             if config.generations_per_sample > 0 and k >= spec.first_row + 1 and lags_valid:
                 row = regressor_rows(yf_h, uf_h, i, spec, dt)
                 row_n = ident.scaling.apply(row)
-                if detect.ratio > 0:
+                if det_ratio > 0:
                     innovation = uf_h[i - lead] - ident.best_output(row_n)[0]
                     e2 = innovation * innovation
                     det_level = e2 if math.isnan(det_level) else det_level + det_gain * (e2 - det_level)
                     if det_rest > 0:
                         det_rest -= 1
                         det_run = 0
-                    elif det_level > detect.ratio * max(ident.state.best_cost, detect.floor):
+                    elif det_level > det_ratio * max(ident.state.best_cost, detect.floor):
                         det_run += 1
                         if det_run >= detect.confirm:
                             window.discount(detect.discount)

@@ -101,6 +101,7 @@ DETECT_KEYS = {
     "floor": 0.01,
     "discount": 0.03,
     "rescale": 10.0,
+    "filter_scale": 0.4,
 }
 CONTROLLERS = ("fuzzy", "pid", "exact")
 #: Largest value accepted for any plant parameter (SI units): beyond it nothing physical is left.
@@ -410,6 +411,9 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
         floor=float(_number("detect.floor", det["floor"], low=0, low_open=True, high=1e6)),
         discount=float(_number("detect.discount", det["discount"], low=0, high=1)),
         rescale=float(_number("detect.rescale", det["rescale"], low=0, high=1e6)),
+        filter_scale=float(
+            _number("detect.filter_scale", det["filter_scale"], low=0, low_open=True, high=1e3)
+        ),
     )
 
     dist_list = data.get("disturbance", [])
