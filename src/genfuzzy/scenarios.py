@@ -10,7 +10,7 @@ from __future__ import annotations
 import copy
 import math
 import tomllib
-from dataclasses import dataclass, fields, replace
+from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 
 from .genetic import GAConfig
@@ -92,17 +92,9 @@ PID_KEYS = {"kp": 5.0, "ki": 20.0, "kd": 5.0}  # grid-tuned at 2 kg, see README
 FEEDBACK_KEYS = {"kp": 0.0, "kd": 0.0}
 #: The catch (genfuzzy.loop.CatchConfig); the paper preset turns it off (speed 0).
 CATCH_KEYS = {"speed": 2.0, "gain": 10.0, "confirm": 3, "release": 0.5, "learn": True, "discount": 0.05}
-#: The change detector (genfuzzy.loop.DetectConfig); the paper preset turns it off (ratio 0).
-DETECT_KEYS = {
-    "ratio": 50.0,
-    "time_constant": 0.5,
-    "confirm": 5,
-    "holdoff": 20.0,
-    "floor": 0.01,
-    "discount": 0.03,
-    "rescale": 10.0,
-    "filter_scale": 0.4,
-}
+#: The change detector's keys and defaults, those of genfuzzy.loop.DetectConfig (one source); the
+#: paper preset turns it off (ratio 0).
+DETECT_KEYS = asdict(DetectConfig())
 CONTROLLERS = ("fuzzy", "pid", "exact")
 #: Largest value accepted for any plant parameter (SI units): beyond it nothing physical is left.
 PLANT_MAX = 1e6
