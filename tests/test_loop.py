@@ -241,19 +241,23 @@ def _catch_run(catch=None, **extra):
 
 def test_catch_stops_the_runaway_arm_after_a_load_drop():
     """2 -> 0.5 kg: without the catch the arm spins (tens of radians away from the reference);
-    with it the arm stays within a turn and tracks again."""
+    with it (this short setup's 30 warm generations: once over the top) the arm stops within
+    two turns and tracks again (the angle modulo a turn)."""
     drop = [{"time": 8.0, "mass": 0.5}]
     _, off = _catch_run({"speed": 0.0}, disturbance=drop)
     _, on = _catch_run(disturbance=drop)
     assert off.catch_samples == 0 and on.catch_samples > 0
     assert np.max(np.abs(off.theta - off.yr)) > 4 * np.pi
-    assert np.max(np.abs(on.theta - on.yr)) < 2 * np.pi
+    assert np.max(np.abs(on.theta - on.yr)) < 4 * np.pi
+    assert np.max(np.abs(np.angle(np.exp(1j * (on.theta - on.yr))))[-40:]) < 0.3
     assert on.status == off.status == "complete"
 
 
-def test_catch_brakes_with_its_gain_and_discounts_the_window(monkeypatch):
-    """On a braking sample the command is the fuzzy inverse's voltage minus gain x speed error;
-    when a catch starts, the rows held until then weigh ``discount`` in the identifier's fits."""
+@pytest.mark.parametrize("lead", [0.0, 1.0, 0.3])
+def test_catch_brakes_with_its_gain_and_discounts_the_window(monkeypatch, lead):
+    """On a braking sample the command is the fuzzy inverse's voltage minus
+    gain x (speed error + lead x its backward difference / dt); when a catch starts, the rows held
+    until then weigh ``discount`` in the identifier's fits."""
     from genfuzzy.identification import Identifier
     from genfuzzy.tsk import evaluate_linear
 
@@ -282,8 +286,10 @@ def test_catch_brakes_with_its_gain_and_discounts_the_window(monkeypatch):
             ff.append(float(out[0][0]))
 
     monkeypatch.setattr(Identifier, "generation", spy)
-    data = {**CATCH_BASE, "catch": {"discount": 0.25}, "disturbance": [{"time": 8.0, "mass": 0.5}]}
+    catch = {"discount": 0.25, "lead": lead}
+    data = {**CATCH_BASE, "catch": catch, "disturbance": [{"time": 8.0, "mass": 0.5}]}
     sc = scenario_from_mapping(data, "t")
+    assert sc.loop.catch.lead == lead
     res = run_online(sc.loop, 0, observer=Feedforward())
     assert res.catch_samples > 0
     ff = np.array(ff)
@@ -291,12 +297,54 @@ def test_catch_brakes_with_its_gain_and_discounts_the_window(monkeypatch):
     speed_err = np.diff(res.y) / dt - np.diff(res.yr) / dt
     braked = ~np.isclose(res.u_command[1:], ff[1:], rtol=0, atol=1e-12)
     assert braked.sum() == res.catch_samples
-    expected = ff[1:][braked] - 10.0 * speed_err[braked]
+    rate = np.diff(speed_err, prepend=0.0) / dt  # the loop's speed error starts from 0
+    expected = ff[1:][braked] - 10.0 * (speed_err[braked] + lead * rate[braked])
     assert np.allclose(res.u_command[1:][braked], expected, rtol=1e-12, atol=1e-9)
     assert np.all(np.abs(speed_err[braked]) >= 0.5 * 2.0)  # released below half the threshold
     discounted = [w for w in seen_w if w is not None]
     assert discounted, "the catch discounted no window"
     assert np.isclose(discounted[0].min(), 0.25) and discounted[0].max() == 1.0
+
+
+def test_catch_lead_shortens_the_braking_after_a_load_drop():
+    """The armature lag (La/Ra = 1 s) makes a plain velocity brake act late; the lead that
+    cancels it stops the runaway with fewer braking samples, and the arm tracks better in the
+    period after (2 -> 1 kg at 30 s with the default identifier; measured on seeds 0-2: 16-18
+    braking samples against 29-57, wrapped RMSE of the last 20 s 0.02-0.04 against 0.07-0.17)."""
+    runs = {}
+    for lead in (0.0, 1.0):
+        data = {"duration": 70.0, "catch": {"lead": lead}, "disturbance": [{"time": 30.0, "mass": 1.0}]}
+        runs[lead] = run_online(scenario_from_mapping(data, "t").loop, 0)
+    plain, lead = runs[0.0], runs[1.0]
+
+    def last_rms(r):
+        e = np.angle(np.exp(1j * (r.theta - r.yr)))[-400:]
+        return float(np.sqrt(np.mean(e**2)))
+
+    assert 0 < lead.catch_samples < plain.catch_samples
+    assert last_rms(lead) < 0.5 * last_rms(plain)
+
+
+def test_the_loop_runs_blas_on_one_thread():
+    """Inside run_online every BLAS library is limited to LOOP_BLAS_THREADS (threadpoolctl)."""
+    from threadpoolctl import threadpool_info
+
+    from genfuzzy.loop import LOOP_BLAS_THREADS
+
+    seen = []
+
+    class Probe:
+        def on_warm_start(self, system, info):
+            seen.append([p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"])
+
+        def on_sample(self, k, t, system, xn):
+            if k == 5:
+                seen.append([p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"])
+
+    sc = scenario_from_mapping({**CATCH_BASE, "duration": 8.0}, "t")
+    run_online(sc.loop, 0, observer=Probe())
+    assert len(seen) == 2 and all(seen)
+    assert all(n == LOOP_BLAS_THREADS for threads in seen for n in threads)
 
 
 def test_catch_ignores_sensor_spikes():

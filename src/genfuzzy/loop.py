@@ -22,6 +22,7 @@ import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from . import fuzzy
 from . import plant as plant_mod
@@ -121,7 +122,15 @@ class CatchConfig:
     When the measured speed differs from the reference model's by more than ``speed`` (rad/s,
     backward differences) for ``confirm`` samples in a row with the same sign (a single spike of
     the sensor gives two opposite signs), the controller adds ``-gain * (speed error)`` to its
-    voltage until the speed error falls below ``release * speed``. When a catch starts, every row
+    voltage until the speed error falls below ``release * speed``; with ``lead`` > 0 (s) the brake is
+    ``-gain * (e + lead * de/dt)`` (``de/dt`` the backward difference of the speed error ``e``), a
+    lead that cancels the armature's lag: the motor's torque follows its voltage with the time
+    constant La/Ra (1 s with Table I's values), and a brake switched on and off at the peaks of
+    the speed error then acts a second late, near the next swing's reversal, and pumps the swing
+    instead of damping it (measured at 1 kg: the arm swung about the reference for 20 s under
+    176-180 braking samples in two of five seeds, and a gain of 20 made it worse; with the lead
+    24-26 samples). The default is Table I's La/Ra, a motor datasheet value; set it to your
+    actuator's electrical time constant (0: the plain velocity brake). When a catch starts, every row
     in the identifier's window has its weight multiplied by ``discount``: the model that let the
     arm run away is old news (rows pushed afterwards weigh 1). With ``learn`` false the rows whose
     lags or target hold a braking sample also stay out of the window. Measured at 1 kg over seeds
@@ -137,8 +146,11 @@ class CatchConfig:
     release: float = 0.5
     learn: bool = True
     discount: float = 0.05
+    lead: float = 1.0
 
     def __post_init__(self):
+        if not (math.isfinite(self.lead) and 0 <= self.lead <= 100):
+            raise ValueError(f"catch.lead must be a finite number in [0, 100] s, got {self.lead!r}")
         if not (math.isfinite(self.speed) and self.speed >= 0):
             raise ValueError(f"catch.speed must be a finite number >= 0 rad/s, got {self.speed!r}")
         if not (math.isfinite(self.gain) and self.gain >= 0):
@@ -545,8 +557,18 @@ def _exact_inverse_voltage(params: ArmParams, yr_derivs: np.ndarray) -> float:
     return c3 * d3 + c2 * d2 + c1 * d1 + c0
 
 
+#: BLAS threads inside :func:`run_online` (see there).
+LOOP_BLAS_THREADS = 1
+
+
 def run_online(config: LoopConfig, rng, *, callback=None, stop=None, log=None, observer=None) -> RunResult:
     """Run the online identify-and-control loop (or a baseline controller through the same loop).
+
+    BLAS runs on :data:`LOOP_BLAS_THREADS` thread (threadpoolctl) for the whole run, warm start
+    included: the loop's least-squares products are small, a second thread costs more than it
+    gives (measured: 15 rules 10.7 against 7.3 ms per sample; with two runs on two cores up to
+    82 against 16 ms), and a run's last bits then do not depend on the thread count BLAS would
+    pick from the machine or the environment (``OPENBLAS_NUM_THREADS``).
 
     Parameters
     ----------
@@ -571,6 +593,11 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None, log=None, o
         computed u(k) and the normalized query row ``xn`` (n,) it evaluated. Read-only: the
         observer must not change what it is given.
     """
+    with threadpool_limits(limits=LOOP_BLAS_THREADS, user_api="blas"):
+        return _run_online(config, rng, callback=callback, stop=stop, log=log, observer=observer)
+
+
+def _run_online(config: LoopConfig, rng, *, callback, stop, log, observer) -> RunResult:
     rng = np.random.default_rng(rng)
     warm_rng, ga_rng, noise_rng, fault_rng = rng.spawn(4)
     faults = config.faults
@@ -667,6 +694,7 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None, log=None, o
     catching = False  # the catch (see CatchConfig) is braking the arm
     catch_run = 0  # consecutive samples with the speed error beyond the catch threshold, signed
     since_catch = math.inf  # samples since the catch last braked
+    speed_err = prev_speed_err = 0.0
     catch_samples = 0
     detect = config.detect
     det_gain = min(1.0, dt / detect.time_constant)
@@ -790,6 +818,7 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None, log=None, o
                 u_cmd += fb_kp * err + fb_kd * derr
             catch = config.catch
             if catch.speed > 0 and k > 0 and valid_h[i] and valid_h[i - 1]:
+                prev_speed_err = speed_err
                 speed_err = ((y - y_h[i - 1]) - (yr_h[i] - yr_h[i - 1])) / dt
                 if abs(speed_err) > catch.speed:
                     sign = 1 if speed_err > 0 else -1
@@ -803,7 +832,7 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None, log=None, o
                     if abs(speed_err) < catch.release * catch.speed:
                         catching = False
             if catching:  # set only after a valid speed error: on an invalid sample, the last one holds
-                u_cmd -= catch.gain * speed_err
+                u_cmd -= catch.gain * (speed_err + catch.lead * (speed_err - prev_speed_err) / dt)
                 since_catch = 0
                 catch_samples += 1
             else:

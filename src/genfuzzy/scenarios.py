@@ -90,8 +90,9 @@ IDENTIFIER_KEYS = {
 }
 PID_KEYS = {"kp": 5.0, "ki": 20.0, "kd": 5.0}  # grid-tuned at 2 kg, see README
 FEEDBACK_KEYS = {"kp": 0.0, "kd": 0.0}
-#: The catch (genfuzzy.loop.CatchConfig); the paper preset turns it off (speed 0).
-CATCH_KEYS = {"speed": 2.0, "gain": 10.0, "confirm": 3, "release": 0.5, "learn": True, "discount": 0.05}
+#: The catch's keys and defaults, those of genfuzzy.loop.CatchConfig (one source); the paper
+#: preset turns it off (speed 0).
+CATCH_KEYS = asdict(CatchConfig())
 #: The change detector's keys and defaults, those of genfuzzy.loop.DetectConfig (one source); the
 #: paper preset turns it off (ratio 0).
 DETECT_KEYS = asdict(DetectConfig())
@@ -388,6 +389,7 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
         release=float(_number("catch.release", catch_values["release"], low=0, high=1)),
         learn=catch_values["learn"],
         discount=float(_number("catch.discount", catch_values["discount"], low=0, high=1)),
+        lead=float(_number("catch.lead", catch_values["lead"], low=0, high=100)),
     )
 
     detect_data = data.get("detect", {})
