@@ -576,3 +576,30 @@ def test_rescale_gain_matches_the_physics_of_the_load_change(monkeypatch):
     assert res.detections and 20.0 < res.detections[0] <= 20.5
     settled = np.array(gains[60:])  # 3 s after the detection on
     assert settled.size > 100 and np.all((settled > 1.6) & (settled < 2.2))
+
+
+@pytest.mark.slow
+def test_a_run_does_not_depend_on_the_blas_thread_count_of_the_environment(tmp_path):
+    """With OPENBLAS_NUM_THREADS 1 and 2 (and MKL/OMP alike) the same run gives the same time
+    series bit for bit: the loop pins BLAS itself."""
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, numpy as np\n"
+        "from genfuzzy.scenarios import scenario_from_mapping\n"
+        "from genfuzzy.loop import run_online\n"
+        "data = {'duration': 16.0, 'reference': {'period': 8.0}, 'excitation': {'duration': 30.0},\n"
+        "        'identifier': {'window': 100, 'warm_generations': 30, 'rules': 15},\n"
+        "        'disturbance': [{'time': 8.0, 'mass': 3.0}]}\n"
+        "r = run_online(scenario_from_mapping(data, 't').loop, 3)\n"
+        "np.save(sys.argv[1], np.stack([r.theta, r.u, r.best_cost]))\n"
+    )
+    out = {}
+    for n in ("1", "2"):
+        env = dict(os.environ, OPENBLAS_NUM_THREADS=n, OMP_NUM_THREADS=n, MKL_NUM_THREADS=n)
+        path = tmp_path / f"run{n}.npy"
+        subprocess.run([sys.executable, "-c", code, str(path)], check=True, env=env)
+        out[n] = np.load(path)
+    assert np.array_equal(out["1"], out["2"], equal_nan=True)

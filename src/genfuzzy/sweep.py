@@ -17,10 +17,10 @@ in which tasks finish; the run spawns its own independent streams (warm start, G
 Every combination sees the same seeds, so differences between combinations are paired comparisons.
 The aggregate is computed only from the task files, read in order of task id, so it is the same
 for any number of workers and either backend, except the timing entries (see :func:`without_timing`).
-Bit for bit, that holds between processes with the same BLAS thread count: BLAS splits its sums
-by thread, so a different count moves the last bits (about 1e-15), and the online loop carries them
-on (about 1e-13 in an RMSE). Dask's nanny starts worker processes with ``OMP_NUM_THREADS``,
-``OPENBLAS_NUM_THREADS`` and ``MKL_NUM_THREADS`` = 1; each task file records these variables where it ran.
+Bit for bit, whatever the BLAS thread variables of the processes: BLAS splits its sums by thread,
+so a different count would move the last bits (about 1e-15) and the online loop would carry them on,
+but :func:`genfuzzy.loop.run_online` pins BLAS to one thread. Each task file records the variables
+``OMP_NUM_THREADS``, ``OPENBLAS_NUM_THREADS`` and ``MKL_NUM_THREADS`` where it ran.
 """
 
 from __future__ import annotations
@@ -341,7 +341,7 @@ def _pending(out_dir: Path, tasks: list[Task], resume: bool) -> list[Task]:
 
 
 # ------------------------------------------------------------------------------------ execution
-# BLAS reads these when it starts; its thread count changes the last bits of a run (see docs/sweep.md).
+# BLAS reads these when it starts; the loop pins one thread whatever they say (see docs/sweep.md).
 BLAS_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
