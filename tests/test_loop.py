@@ -239,17 +239,28 @@ def _catch_run(catch=None, **extra):
     return sc, run_online(sc.loop, 0)
 
 
+def _default_run(catch, mass, seed=0):
+    """The default identifier, 70 s, 2 -> ``mass`` kg at 30 s (None: no change)."""
+    data = {"duration": 70.0, "catch": catch}
+    if mass is not None:
+        data["disturbance"] = [{"time": 30.0, "mass": mass}]
+    return run_online(scenario_from_mapping(data, "t").loop, seed)
+
+
+def _last_rms(r, samples=400):
+    e = np.angle(np.exp(1j * (r.theta - r.yr)))[-samples:]
+    return float(np.sqrt(np.mean(e**2)))
+
+
 def test_catch_stops_the_runaway_arm_after_a_load_drop():
-    """2 -> 0.5 kg: without the catch the arm spins (tens of radians away from the reference);
-    with it (this short setup's 30 warm generations: once over the top) the arm stops within
-    two turns and tracks again (the angle modulo a turn)."""
-    drop = [{"time": 8.0, "mass": 0.5}]
-    _, off = _catch_run({"speed": 0.0}, disturbance=drop)
-    _, on = _catch_run(disturbance=drop)
+    """2 -> 0.5 kg with the default identifier: without the catch the arm spins (turns away from
+    the reference); with it the arm stops within a turn and tracks again."""
+    off = _default_run({"speed": 0.0}, 0.5)
+    on = _default_run({}, 0.5)
     assert off.catch_samples == 0 and on.catch_samples > 0
     assert np.max(np.abs(off.theta - off.yr)) > 4 * np.pi
-    assert np.max(np.abs(on.theta - on.yr)) < 4 * np.pi
-    assert np.max(np.abs(np.angle(np.exp(1j * (on.theta - on.yr))))[-40:]) < 0.3
+    assert np.max(np.abs(on.theta - on.yr)) < 2 * np.pi
+    assert _last_rms(on) < 0.05 < _last_rms(off)
     assert on.status == off.status == "complete"
 
 
@@ -300,7 +311,8 @@ def test_catch_brakes_with_its_gain_and_discounts_the_window(monkeypatch, lead):
     rate = np.diff(speed_err, prepend=0.0) / dt  # the loop's speed error starts from 0
     expected = ff[1:][braked] - 10.0 * (speed_err[braked] + lead * rate[braked])
     assert np.allclose(res.u_command[1:][braked], expected, rtol=1e-12, atol=1e-9)
-    assert np.all(np.abs(speed_err[braked]) >= 0.5 * 2.0)  # released below half the threshold
+    release = sc.loop.catch.release * sc.loop.catch.speed
+    assert np.all(np.abs(speed_err[braked]) >= release)  # released below half the threshold
     discounted = [w for w in seen_w if w is not None]
     assert discounted, "the catch discounted no window"
     assert np.isclose(discounted[0].min(), 0.25) and discounted[0].max() == 1.0
@@ -311,18 +323,10 @@ def test_catch_lead_shortens_the_braking_after_a_load_drop():
     cancels it stops the runaway with fewer braking samples, and the arm tracks better in the
     period after (2 -> 1 kg at 30 s with the default identifier; measured on seeds 0-2: 16-18
     braking samples against 29-57, wrapped RMSE of the last 20 s 0.02-0.04 against 0.07-0.17)."""
-    runs = {}
-    for lead in (0.0, 1.0):
-        data = {"duration": 70.0, "catch": {"lead": lead}, "disturbance": [{"time": 30.0, "mass": 1.0}]}
-        runs[lead] = run_online(scenario_from_mapping(data, "t").loop, 0)
-    plain, lead = runs[0.0], runs[1.0]
-
-    def last_rms(r):
-        e = np.angle(np.exp(1j * (r.theta - r.yr)))[-400:]
-        return float(np.sqrt(np.mean(e**2)))
-
+    plain = _default_run({"lead": 0.0, "speed": 2.0, "discount": 0.05}, 1.0)
+    lead = _default_run({"lead": 1.0, "speed": 2.0, "discount": 0.05}, 1.0)
     assert 0 < lead.catch_samples < plain.catch_samples
-    assert last_rms(lead) < 0.5 * last_rms(plain)
+    assert _last_rms(lead) < 0.5 * _last_rms(plain)
 
 
 def test_the_loop_runs_blas_on_one_thread():
@@ -349,18 +353,22 @@ def test_the_loop_runs_blas_on_one_thread():
 
 def test_catch_ignores_sensor_spikes():
     """Spikes of 0.5 rad pass the measurement guard (1 rad) but give speed errors of opposite
-    signs on consecutive samples: with confirm = 3 the catch does not act; with 1 it would."""
+    signs on consecutive samples: with confirm = 3 the catch does not act; with 1 it would.
+    (The short setup's crude model, 30 warm generations, tracks with speed errors near the
+    default 1 rad/s threshold, so this test of the sign check uses 2 rad/s.)"""
     faults = {"spike_rate": 0.05}
     _, plain = _catch_run({"speed": 0.0}, faults=faults)
-    _, guarded = _catch_run(faults=faults)
-    _, eager = _catch_run({"confirm": 1}, faults=faults)
+    _, guarded = _catch_run({"speed": 2.0}, faults=faults)
+    _, eager = _catch_run({"speed": 2.0, "confirm": 1}, faults=faults)
     assert guarded.catch_samples == 0 and eager.catch_samples > 0
     assert np.array_equal(plain.u, guarded.u)
 
 
 def test_catch_never_acts_while_tracking_so_the_run_is_unchanged():
-    _, off = _catch_run({"speed": 0.0})
-    _, on = _catch_run()
+    """With the default identifier and the default threshold, a run without a change is the same
+    with and without the catch."""
+    off = _default_run({"speed": 0.0}, None)
+    on = _default_run({}, None)
     assert on.catch_samples == 0
     for name in ("theta", "u", "best_cost"):
         assert np.array_equal(getattr(off, name), getattr(on, name), equal_nan=True)
@@ -368,7 +376,7 @@ def test_catch_never_acts_while_tracking_so_the_run_is_unchanged():
 
 def test_paper_preset_has_no_catch():
     assert scenario_from_mapping({"identifier": {"preset": "paper"}}).loop.catch.speed == 0.0
-    assert scenario_from_mapping({}).loop.catch.speed == 2.0
+    assert scenario_from_mapping({}).loop.catch.speed == 1.0
 
 
 # ------------------------------------------------------------------------------ the change detector

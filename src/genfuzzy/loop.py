@@ -108,7 +108,7 @@ def excitation_data(params: ArmParams, dt: float, voltages: np.ndarray) -> np.nd
 
 @dataclass(frozen=True)
 class CatchConfig:
-    """The catch: a velocity brake that acts only when the arm runs away (beyond the paper).
+    """The catch: a velocity brake for a runaway or swinging arm (beyond the paper).
 
     Why: the inverse controller is a feedforward of the reference, and the arm with a constant
     voltage is bistable. A damped pendulum driven by a constant torque has, beside its
@@ -131,21 +131,27 @@ class CatchConfig:
     176-180 braking samples in two of five seeds, and a gain of 20 made it worse; with the lead
     24-26 samples). The default is Table I's La/Ra, a motor datasheet value; set it to your
     actuator's electrical time constant (0: the plain velocity brake). When a catch starts, every row
-    in the identifier's window has its weight multiplied by ``discount``: the model that let the
-    arm run away is old news (rows pushed afterwards weigh 1). With ``learn`` false the rows whose
-    lags or target hold a braking sample also stay out of the window. Measured at 1 kg over seeds
-    0-9 (README): every seed caught and tracking again (recovery 60 s in 8 of 10 with ``learn``,
-    4 of 10 without). In tracking the speed error stays far below ``speed`` and the catch never
-    acts (the nominal, 3 kg and 4 kg runs are bit-identical with and without it). ``speed = 0``
+    in the identifier's window has its weight multiplied by ``discount`` (1 by default: the
+    change detector already forgets the window after a load change; 0.05 was the default of the
+    plain brake, before the detector). With ``learn`` false the rows whose lags or target hold a
+    braking sample also stay out of the window.
+
+    With the lead the brake damps, so the threshold came down from 2 to 1 rad/s (the reference's
+    fastest speed is about 1.1 rad/s; in tracking the speed error stays far below it and the catch
+    never acts: the nominal runs are bit-identical with and without it): after a load change the
+    catch now also damps the first swings of the arm about the reference, which a feedforward
+    cannot (measured over seeds 0-4, README: first period after 3 / 4 / 1 / 5 kg 0.15-0.16 /
+    0.20-0.21 / 0.27-0.30 / 0.23-0.27 rad against 0.16-0.18 / 0.26-0.33 / 0.49-0.53 / 0.34-0.39
+    at 2 rad/s). ``speed = 0``
     turns it off (the paper's pure inverse, and the paper preset).
     """
 
-    speed: float = 2.0
+    speed: float = 1.0
     gain: float = 10.0
     confirm: int = 3
     release: float = 0.5
     learn: bool = True
-    discount: float = 0.05
+    discount: float = 1.0
     lead: float = 1.0
 
     def __post_init__(self):
