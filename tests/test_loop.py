@@ -337,13 +337,16 @@ def test_the_loop_runs_blas_on_one_thread():
 
     seen = []
 
+    def record():
+        seen.append([p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"])
+
     class Probe:
         def on_warm_start(self, system, info):
-            seen.append([p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"])
+            record()
 
         def on_sample(self, k, t, system, xn):
             if k == 5:
-                seen.append([p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"])
+                record()
 
     sc = scenario_from_mapping({**CATCH_BASE, "duration": 8.0}, "t")
     run_online(sc.loop, 0, observer=Probe())
