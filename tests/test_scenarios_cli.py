@@ -192,6 +192,42 @@ def test_suite_verdicts_have_reasons():
     assert suite_verdict("noise-0.005", diverged, sc) == (False, "run diverged: plant diverged at sample 9")
 
 
+def test_a_late_recovery_names_the_periods_above_the_threshold():
+    from genfuzzy.scenarios import suite_scenarios, suite_verdict
+
+    sc = suite_scenarios(cases=["mass-5kg"])["mass-5kg"]  # change at 60 s, 20 s periods
+    # Nominal 0.01: threshold 0.02. 80-100 s is above it but within the 3 allowed periods (it
+    # ends at 100 s, before 60 + 60 s); 120-140 s is above it and late; 140-160 s is at it.
+    rows = [
+        [0.0, 0.03],
+        [20.0, 0.02],
+        [40.0, 0.01],
+        [60.0, 0.3],
+        [80.0, 0.05],
+        [100.0, 0.015],
+        [120.0, 0.025],
+        [140.0, 0.02],
+        [160.0, 0.01],
+        [180.0, 0.01],
+    ]
+    summary = {
+        "status": "complete",
+        "rmse_nominal": 0.01,
+        "rmse_final": 0.01,
+        "recovery_time_s": 80.0,
+        "period_rmse": rows,
+    }
+    passed, why = suite_verdict("mass-5kg", summary, sc)
+    assert not passed
+    assert why == "recovery 100 s > 3 periods (60 s): 120-140 s at 0.025 rad > 2 x nominal 0.02"
+    # The third period itself (100-120 s) above the threshold is named too.
+    rows[5] = [100.0, 0.021]
+    assert "100-120 s at 0.021, 120-140 s at 0.025 rad" in suite_verdict("mass-5kg", summary, sc)[1]
+    # Without the period RMSEs the reason is the bare recovery time.
+    del summary["period_rmse"]
+    assert suite_verdict("mass-5kg", summary, sc)[1] == "recovery 100 s > 3 periods (60 s)"
+
+
 @pytest.mark.slow
 def test_suite_end_to_end(tmp_path):
     out = tmp_path / "suite"

@@ -501,12 +501,12 @@ def _cmd_suite(args) -> int:
     rec = seed_statistics(data["scenarios"], "recovery_time_s")
     for name, sc in scenarios.items():
         verdicts = [
-            suite_verdict(name, data["scenarios"][f"{name}@seed{s}"], sc)
+            (s, *suite_verdict(name, data["scenarios"][f"{name}@seed{s}"], sc))
             for s in seeds
             if f"{name}@seed{s}" in data["scenarios"]
         ]
-        passing = sum(v[0] for v in verdicts)
-        why = "; ".join(sorted({v[1] for v in verdicts if not v[0]}))
+        passing = sum(v[1] for v in verdicts)
+        why = "; ".join(f"seed {s}: {reason}" for s, ok, reason in verdicts if not ok)
         data["cases"][name] = {
             "passing": passing,
             "runs": len(verdicts),

@@ -688,6 +688,23 @@ def suite_scenarios(quick: bool = False, base: dict | None = None, cases=None) -
     return out
 
 
+def _late_periods(summary: dict, after: float, period: float) -> str:
+    """The periods ending at or after ``after`` s whose RMSE is above twice the nominal one (the
+    recovery threshold at :func:`genfuzzy.metrics.change_metrics`' defaults), as text: what kept
+    the recovery time beyond ``after``."""
+    nominal = summary.get("rmse_nominal")
+    rows = summary.get("period_rmse") or []
+    if nominal is None or not rows:
+        return ""
+    threshold = 2.0 * nominal
+    late = [
+        f"{start:g}-{start + period:g} s at {value:.3g}"
+        for start, value in rows
+        if start + period >= after - 1e-9 and not value <= threshold
+    ]
+    return f"{', '.join(late)} rad > 2 x nominal {threshold:.3g}" if late else ""
+
+
 def suite_verdict(name: str, summary: dict, scenario: Scenario, periods: int = 3) -> tuple[bool, str]:
     """Pass/fail against the suite's targets, with the measured reason.
 
@@ -707,7 +724,9 @@ def suite_verdict(name: str, summary: dict, scenario: Scenario, periods: int = 3
         if rec is None:
             reasons.append("never recovered to 2 x rmse_nominal")
         elif rec > periods * period + 1e-9:
-            reasons.append(f"recovery {rec:g} s > {periods} periods ({periods * period:g} s)")
+            why = f"recovery {rec:g} s > {periods} periods ({periods * period:g} s)"
+            late = _late_periods(summary, scenario.loop.disturbances[0].time + periods * period, period)
+            reasons.append(why + (f": {late}" if late else ""))
     if final > limit:
         reasons.append(f"final RMSE {final:.3g} rad > {limit} rad")
     return (not reasons), "; ".join(reasons) or "ok"
