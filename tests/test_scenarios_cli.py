@@ -214,7 +214,7 @@ def test_a_late_recovery_names_the_periods_above_the_threshold():
         "status": "complete",
         "rmse_nominal": 0.01,
         "rmse_final": 0.01,
-        "recovery_time_s": 80.0,
+        "recovery_time_s": 100.0,
         "period_rmse": rows,
     }
     passed, why = suite_verdict("mass-5kg", summary, sc)
