@@ -28,6 +28,8 @@ __all__ = [
     "reference_trajectory",
     "reference_model_states",
     "reference_derivatives",
+    "ReferenceStream",
+    "DerivativeStream",
     "LowPassFilter",
 ]
 
@@ -126,14 +128,19 @@ def reference_input(config: ReferenceConfig, t: np.ndarray) -> np.ndarray:
     if config.shape == "sine":
         return a * np.sin(2.0 * np.pi * t / period)
     if config.shape == "steps":
-        hold = config.step_time if config.step_time is not None else period / 2.0
-        index = np.floor(t / hold + 1e-9).astype(np.int64)
+        index = _step_index(config, t)
         n_levels = int(index.max()) + 1 if index.size else 0
         levels = np.random.default_rng(config.seed).uniform(-a, a, n_levels)
         return levels[index]
     tc, vc = config._csv
     index = np.clip(np.searchsorted(tc, t, side="right") - 1, 0, tc.size - 1)
     return vc[index]
+
+
+def _step_index(config: ReferenceConfig, t: np.ndarray) -> np.ndarray:
+    """Which random level of ``shape = "steps"`` holds at times ``t`` (non-decreasing in t)."""
+    hold = config.step_time if config.step_time is not None else config.period / 2.0
+    return np.floor(t / hold + 1e-9).astype(np.int64)
 
 
 def _companion(bandwidth: float, order: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -263,3 +270,148 @@ def reference_trajectory(config: ReferenceConfig, dt: float, n_samples: int) -> 
     # The model starts at rest at zero, as the arm does, so the first transient is a real one.
     yr = reference_model_output(np.concatenate([[0.0], r]), dt, config.bandwidth, config.order)[1:]
     return r, yr
+
+
+class ReferenceStream:
+    """:func:`reference_trajectory` in pieces, for runs of any length in fixed memory.
+
+    ``next(m)`` returns the reference input and model output of the next ``m`` samples; the
+    chunks, concatenated, are bit-identical to ``reference_trajectory(config, dt, n)``'s first
+    samples for any chunk sizes: the input is the same function of ``t = k dt``, the model's
+    state is carried across chunks through the same recursion ``x = Ad @ x + bd * r`` in the same
+    order, and the random levels of ``shape = "steps"`` come from one generator of the same seed,
+    drawn as they are needed (the first m values of a stream of uniform draws do not depend on
+    how many are drawn at once). The state is a few numbers: the model's state, the last input,
+    the current random level and the generator.
+    """
+
+    def __init__(self, config: ReferenceConfig, dt: float):
+        self.config = config
+        self.dt = dt
+        A, B, _ = _companion(config.bandwidth, config.order)
+        self._Ad, self._bd = _zoh(A, B, dt)
+        # The model starts at rest at zero, as the arm does: its first input is 0.0.
+        self._x = np.zeros(config.order)
+        self._r_prev = 0.0
+        self.position = 0  # the next sample's index
+        if config.shape == "steps":
+            self._rng = np.random.default_rng(config.seed)
+            self._levels = np.zeros(0)  # the levels of indices level0, level0 + 1, ...
+            self._level0 = 0
+
+    def _input(self, t: np.ndarray) -> np.ndarray:
+        config = self.config
+        if config.shape != "steps":
+            return reference_input(config, t)
+        index = _step_index(config, t)
+        drawn = self._level0 + self._levels.size
+        need = int(index[-1]) + 1 - drawn
+        if need > 0:
+            a = config.amplitude
+            self._levels = np.concatenate([self._levels, self._rng.uniform(-a, a, need)])
+        r = self._levels[index - self._level0]
+        # Times only increase: the levels before the last one used are never needed again.
+        drop = int(index[-1]) - self._level0
+        self._levels = self._levels[drop:]
+        self._level0 += drop
+        return r
+
+    def _advance(self, m: int) -> tuple[np.ndarray, np.ndarray]:
+        """Inputs r(k) and model states of the next ``m`` samples (the state whose first entry
+        is y_r(k), after the input r(k - 1))."""
+        if isinstance(m, bool) or int(m) != m or m < 0:
+            raise ValueError(f"the number of samples must be an integer >= 0, got {m!r}")
+        m = int(m)
+        order = self.config.order
+        if m == 0:
+            return np.zeros(0), np.zeros((0, order))
+        k0 = self.position
+        r = self._input(np.arange(k0, k0 + m) * self.dt)
+        r_in = np.empty(m)
+        r_in[0] = self._r_prev
+        r_in[1:] = r[:-1]
+        states = np.empty((m, order))
+        Ad, bd = self._Ad, self._bd
+        x = self._x
+        for j in range(m):
+            x = Ad @ x + bd * r_in[j]
+            states[j] = x
+        self._x = x
+        self._r_prev = r[-1]
+        self.position = k0 + m
+        return r, states
+
+    def next(self, m: int) -> tuple[np.ndarray, np.ndarray]:
+        """Reference input ``r`` (m,) and model output ``yr`` (m,) of the next ``m`` samples."""
+        r, states = self._advance(m)
+        return r, states[:, 0].copy()
+
+
+#: Rows of each product in :class:`DerivativeStream` (a multiple of :data:`_ALIGN`).
+_DERIVATIVE_BLOCK = 4096
+#: Blocks of :class:`DerivativeStream` start at multiples of this from sample 0.
+_ALIGN = 64
+
+
+class DerivativeStream:
+    """:func:`reference_derivatives` in pieces: ``next(m)`` gives the next ``m`` rows (m, 4).
+
+    The rows come from the same matrix products as in :func:`reference_derivatives`, taken over
+    blocks of rows instead of the whole run. A product's row can depend on where it sits in the
+    block (BLAS kernels handle a block's last rows by other code paths, and a single row goes
+    through a matrix-vector product: measured with OpenBLAS for ``order = 8``), so the blocks
+    keep the whole run's layout: they start at multiples of 64 samples, each is computed
+    together with the 64 rows before it (no block of one row), and the last one ends at
+    ``n_samples``, as the whole run's product does. Bit-identical to
+    ``reference_derivatives(config, dt, n_samples, at)`` on this layout as measured (tests);
+    it is a property of the BLAS, not a guarantee.
+    """
+
+    def __init__(self, config: ReferenceConfig, dt: float, n_samples: int, at: float = 0.5):
+        self.config = config
+        self.n_samples = int(n_samples)
+        order = config.order
+        self._A, self._B, _ = _companion(config.bandwidth, order)
+        self._Ad, self._bd = _zoh(self._A, self._B, at * dt)
+        self._stream = ReferenceStream(config, dt)
+        self._prev_states = np.zeros((0, order))
+        self._prev_r = np.zeros(0)
+        self._rows = np.zeros((0, 4))  # computed, not yet handed out
+        self.position = 0
+
+    def _block(self) -> np.ndarray:
+        start = self._stream.position
+        m = min(_DERIVATIVE_BLOCK, self.n_samples - start)
+        r, states = self._stream._advance(m)
+        lead_in = self._prev_r.size
+        states_b = np.concatenate([self._prev_states, states])
+        rk = np.concatenate([self._prev_r, r])
+        order = self.config.order
+        mid = states_b @ self._Ad.T + self._bd[None, :] * rk[:, None]
+        out = np.zeros((rk.size, 4))
+        k = min(order, 4)
+        out[:, :k] = mid[:, :k]
+        if order == 3:
+            out[:, 3] = mid @ self._A[-1] + self._B[-1] * rk
+        self._prev_states = states[-_ALIGN:]
+        self._prev_r = r[-_ALIGN:]
+        return out[lead_in:]
+
+    def next(self, m: int) -> np.ndarray:
+        """Rows k .. k + m - 1 of ``reference_derivatives(config, dt, n_samples, at)``."""
+        if isinstance(m, bool) or int(m) != m or m < 0:
+            raise ValueError(f"the number of rows must be an integer >= 0, got {m!r}")
+        m = int(m)
+        if self.position + m > self.n_samples:
+            raise ValueError(
+                f"only {self.n_samples - self.position} of the {self.n_samples} rows are left, asked for {m}"
+            )
+        parts = [self._rows]
+        have = self._rows.shape[0]
+        while have < m:
+            parts.append(self._block())
+            have += parts[-1].shape[0]
+        rows = np.concatenate(parts) if len(parts) > 1 else parts[0]
+        self._rows = rows[m:]
+        self.position += m
+        return rows[:m]
