@@ -36,7 +36,7 @@ from .identification import (
     valid_indices,
 )
 from .plant import ArmParams, PlantDivergenceError, SingleLinkArm
-from .reference import LowPassFilter, ReferenceConfig, reference_derivatives, reference_trajectory
+from .reference import DerivativeStream, LowPassFilter, ReferenceConfig, ReferenceStream
 from .runlog import ArrayLog
 from .tsk import evaluate_linear
 
@@ -565,6 +565,40 @@ def _exact_inverse_voltage(params: ArmParams, yr_derivs: np.ndarray) -> float:
 
 #: BLAS threads inside :func:`run_online` (see there).
 LOOP_BLAS_THREADS = 1
+#: Samples between two shifts of the loop's rolling histories (and the reference streamed per
+#: shift); the loop's memory is a few arrays of about this length, whatever the run's length.
+_HISTORY_CHUNK = 1000
+#: Reference rows per block when the input scaling takes their range.
+_SCALING_CHUNK = 10_000
+
+
+def _reference_row_range(reference: ReferenceConfig, spec, dt: float, n: int, chunk: int) -> np.ndarray:
+    """Minima and maxima (2, n_inputs) of the controller's query rows of samples 0..n-1.
+
+    The rows are ``regressor_rows(yr_h, ., pad + k + lead, spec, dt)`` of the padded reference
+    ``yr_h`` (zeros before sample 0; outputs only: ``spec`` has no ``u_lags``), built from a
+    fresh :class:`~genfuzzy.reference.ReferenceStream` ``chunk`` rows at a time, so only one
+    block of rows and its ``max_lag`` earlier reference samples are held.
+    """
+    pad = spec.max_lag + 2
+    lead = spec.lead
+    stream = ReferenceStream(reference, dt)
+    seg = np.zeros(pad)  # yr_h[a0 : a0 + seg.size]; yr_h[pad + j] = yr(j)
+    a0 = 0
+    lo = hi = None
+    for k0 in range(0, n, chunk):
+        k1 = min(n, k0 + chunk)
+        end = pad + k1 + lead  # the block's rows read yr_h up to index end - 1
+        _, yr = stream.next(end - (a0 + seg.size))
+        seg = np.concatenate([seg, yr])
+        block = regressor_rows(seg, seg, np.arange(pad + k0 + lead, end) - a0, spec, dt)
+        bmin, bmax = block.min(axis=0), block.max(axis=0)
+        lo = bmin if lo is None else np.minimum(lo, bmin)
+        hi = bmax if hi is None else np.maximum(hi, bmax)
+        cut = end - spec.max_lag - a0  # the next block reads from index end - max_lag on
+        seg = seg[cut:]
+        a0 += cut
+    return np.stack([lo, hi])
 
 
 def run_online(config: LoopConfig, rng, *, callback=None, stop=None, log=None, observer=None) -> RunResult:
@@ -613,31 +647,34 @@ def _run_online(config: LoopConfig, rng, *, callback, stop, log, observer) -> Ru
     spec = config.identifier.regressor
     pad = spec.max_lag + 2
     lead = spec.lead
-    # The controller reads the reference-model output ``lead`` samples ahead (it is known ahead).
-    r, yr = reference_trajectory(config.reference, dt, n + lead - 1)
-    # Padded histories: index pad + k holds sample k; the arm rests at 0 V and 0 rad before t = 0.
-    yr_h = np.concatenate([np.zeros(pad), yr])
-    y_h = np.zeros(pad + n + 1)
-    u_h = np.zeros(pad + n + 1)
+    # Rolling padded histories: index pad + k - off holds sample k (off: the samples shifted out);
+    # the arm rests at 0 V and 0 rad before t = 0. The reference (input r_h, model output yr_h)
+    # is streamed ahead, since the controller reads the model output ``lead`` samples ahead (it is
+    # known ahead). When yr_h's next read would pass the end, the last ``keep`` entries (the
+    # deepest read back is i - max(pad, lead)) move to the front and the rest is refilled.
+    chunk = int(_HISTORY_CHUNK)
+    keep = max(pad, lead) + lead
+    size = keep + chunk
+    off = 0
+    ref_stream = ReferenceStream(config.reference, dt)
+    r_h = np.zeros(size)
+    yr_h = np.zeros(size)
+    r_h[pad:], yr_h[pad:] = ref_stream.next(size - pad)
+    y_h = np.zeros(size)
+    u_h = np.zeros(size)
+    valid_h = np.ones(size, dtype=bool)
 
     ident = None
     warm_info: dict = {}
     fuzzy_ctrl = config.controller == "fuzzy"
     if fuzzy_ctrl:
         # The controller's queries are known ahead (the reference), so the input scaling covers
-        # them as well as the excitation data.
-        kq = np.arange(pad, pad + n) + lead
-        # Only each input's range matters to the scaling: take it in chunks of rows, so a long
-        # run never holds all of its reference rows at once (two rows: the minima and maxima).
+        # them as well as the excitation data. Only each input's range matters to the scaling: take
+        # it from a second pass of the reference in chunks of rows, so a long run never holds all
+        # of its reference rows at once (two rows: the minima and maxima).
         ref_rows = None
         if not spec.u_lags:  # with u columns the rows are not known ahead: scale them from data
-            lo = hi = None
-            for c0 in range(0, kq.size, 10_000):
-                block = regressor_rows(yr_h, u_h, kq[c0 : c0 + 10_000], spec, dt)
-                bmin, bmax = block.min(axis=0), block.max(axis=0)
-                lo = bmin if lo is None else np.minimum(lo, bmin)
-                hi = bmax if hi is None else np.maximum(hi, bmax)
-            ref_rows = np.stack([lo, hi])
+            ref_rows = _reference_row_range(config.reference, spec, dt, n, int(_SCALING_CHUNK))
         ident, warm_info, (Xe, te) = warm_start(config, warm_rng, scaling_rows=ref_rows, stop=stop)
         window = _Window(config.window, spec.n_inputs)
         decay = None
@@ -663,8 +700,8 @@ def _run_online(config: LoopConfig, rng, *, callback, stop, log, observer) -> Ru
         if config.measurement_filter > 0:
             filter_y = LowPassFilter(config.measurement_filter, config.measurement_filter_order, dt)
             filter_u = LowPassFilter(config.measurement_filter, config.measurement_filter_order, dt)
-            yf_h = np.zeros(pad + n + 1)
-            uf_h = np.zeros(pad + n + 1)
+            yf_h = np.zeros(size)
+            uf_h = np.zeros(size)
         else:
             filter_y = filter_u = None
             yf_h, uf_h = y_h, u_h
@@ -674,7 +711,11 @@ def _run_online(config: LoopConfig, rng, *, callback, stop, log, observer) -> Ru
                 ident.config, ga=replace(ga, mutation_scale=ga.mutation_scale * config.online_mutation_scale)
             )
     elif config.controller == "exact":
-        derivs = reference_derivatives(config.reference, dt, n)
+        deriv_stream = DerivativeStream(config.reference, dt, n)
+        derivs = np.zeros((0, 4))  # rows d0 .. d0 + len - 1 of reference_derivatives
+        d0 = 0
+    # The rolling buffers (yf_h, uf_h are y_h, u_h without the measurement filter).
+    zero_fill = [y_h, u_h] + ([yf_h, uf_h] if fuzzy_ctrl and yf_h is not y_h else [])
 
     arm = SingleLinkArm(config.plant, dt, voltage_limit=config.voltage_limit, angle_bound=config.angle_bound)
     schedule = sorted(config.disturbances, key=lambda d: d.time)
@@ -682,12 +723,12 @@ def _run_online(config: LoopConfig, rng, *, callback, stop, log, observer) -> Ru
 
     # The per-sample log: columns indexed by sample, kept in memory or streamed (see runlog).
     log = ArrayLog() if log is None else log
-    cols = log.start(config, r, yr)
+    cols = log.start(config)
     out_t, out_y, out_theta, out_u, out_uc = (cols[f] for f in ("t", "y", "theta", "u", "u_command"))
+    out_r, out_yr = cols["r"], cols["yr"]
     out_cost, out_unfired, out_mass, out_sensor = (
         cols[f] for f in ("best_cost", "unfired", "mass", "sensor")
     )
-    valid_h = np.ones(pad + n + 1, dtype=bool)
     last_good = 0.0
     invalid_run = 0
     repeat_run = 0
@@ -730,7 +771,16 @@ def _run_online(config: LoopConfig, rng, *, callback, stop, log, observer) -> Ru
             elif draw[1] < faults.spike_rate:
                 y += faults.spike_size if fault_rng.random() < 0.5 else -faults.spike_size
         raw_prev = y
-        i = pad + k
+        i = pad + k - off
+        if i + lead == size:  # shift the histories by one chunk (see above)
+            for h in [r_h, yr_h, valid_h, *zero_fill]:
+                h[:keep] = h[chunk:]
+            r_h[keep:], yr_h[keep:] = ref_stream.next(chunk)
+            valid_h[keep:] = True
+            for h in zero_fill:
+                h[keep:] = 0.0
+            off += chunk
+            i -= chunk
         # The measurement guard (see LoopConfig): flag, substitute the last good value, go on.
         flag = SENSOR_OK
         if not math.isfinite(y):
@@ -851,10 +901,15 @@ def _run_online(config: LoopConfig, rng, *, callback, stop, log, observer) -> Ru
             prev_err = err
             u_cmd = kp * err + ki * integ + kd * deriv
         else:
-            u_cmd = _exact_inverse_voltage(arm.params, derivs[k])
+            if k - d0 == derivs.shape[0]:
+                d0 = k
+                derivs = deriv_stream.next(min(chunk, n - k))
+            u_cmd = _exact_inverse_voltage(arm.params, derivs[k - d0])
 
         u_h[i] = u_cmd
         out_t[k] = tk
+        out_r[k] = r_h[i]
+        out_yr[k] = yr_h[i]
         out_y[k] = y
         out_theta[k] = theta
         out_uc[k] = u_cmd

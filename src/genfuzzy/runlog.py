@@ -1,7 +1,9 @@
 """Where an online run's per-sample log goes: into memory, or streamed to a CSV file.
 
-:func:`genfuzzy.loop.run_online` writes every sample's values into columns its log sink hands
-out, and asks the sink for the arrays of its :class:`~genfuzzy.loop.RunResult` at the end.
+:func:`genfuzzy.loop.run_online` writes every sample's values (the reference's as it streams it,
+see :class:`genfuzzy.reference.ReferenceStream`) into columns its log sink hands out
+(``sink.start(config)``), and asks the sink for the arrays of its
+:class:`~genfuzzy.loop.RunResult` at the end (``sink.finish(done)``).
 
 * :class:`ArrayLog` (the default) keeps every sample in preallocated arrays: the result holds the
   whole run (about 7.5 MB per simulated hour at dt = 0.05 s).
@@ -82,6 +84,8 @@ def _empty_columns(size: int) -> dict:
     """The loop's per-sample columns for ``size`` samples (costs NaN and flags 0 until written)."""
     return {
         "t": np.empty(size),
+        "r": np.empty(size),
+        "yr": np.empty(size),
         "y": np.empty(size),
         "theta": np.empty(size),
         "u": np.empty(size),
@@ -148,17 +152,14 @@ class RunStats:
 class ArrayLog:
     """Every sample in memory: the default sink (the whole run in the result's arrays)."""
 
-    def start(self, config, r: np.ndarray, yr: np.ndarray) -> dict:
-        n = config.n_samples
-        self._r, self._yr = r, yr
-        self._cols = _empty_columns(n)
+    def start(self, config) -> dict:
+        """The columns (field name -> array of ``config.n_samples``) the loop writes into."""
+        self._cols = _empty_columns(config.n_samples)
         return self._cols
 
     def finish(self, done: int) -> dict:
         """The RunResult arrays of the first ``done`` samples."""
         out = {k: v[:done].copy() for k, v in self._cols.items()}
-        out["yr"] = self._yr[:done].copy()
-        out["r"] = self._r[:done].copy()
         self._cols = {}
         return out
 
@@ -219,10 +220,10 @@ class StreamLog:
         self._writer = None
         self._kept: list[dict] = []
 
-    def start(self, config, r: np.ndarray, yr: np.ndarray) -> dict:
+    def start(self, config) -> dict:
+        """The columns (field name -> column of one chunk, indexed by sample) the loop writes into."""
         self.stride = auto_log_every(config.n_samples) if self.log_every is None else int(self.log_every)
         self.stats = RunStats.for_loop(config)
-        self._r, self._yr = r, yr
         c = self.chunk
         self._buf = _empty_columns(c)
         self.base = self.high = 0
@@ -239,8 +240,6 @@ class StreamLog:
         m = stop - self.base
         if m > 0:
             cols = {k: v[:m] for k, v in self._buf.items()}
-            cols["r"] = self._r[self.base : stop]
-            cols["yr"] = self._yr[self.base : stop]
             if self._writer is not None:
                 self._writer.writerows(timeseries_rows(cols))
                 self._fh.flush()
