@@ -141,3 +141,107 @@ def test_low_pass_filter_has_unit_dc_gain_and_streams_like_batch():
     assert np.array_equal(np.array([b.step(1.0) for _ in range(400)]), w)
     with pytest.raises(ValueError, match="bandwidth"):
         LowPassFilter(0.0, 3, 0.05)
+
+
+# --- The streamed reference (long runs in fixed memory) -------------------------------------------
+
+
+def _shapes(tmp_path):
+    f = tmp_path / "ref.csv"
+    f.write_text("time,value\n0,0.3\n1.7,-0.8\n3.1,0.5\n5.55,1.1\n7.0,-0.2\n")
+    return {
+        "square": ReferenceConfig(period=4.0),
+        "sine-order5": ReferenceConfig(shape="sine", period=3.0, order=5),
+        "steps": ReferenceConfig(shape="steps", period=4.0, seed=3),
+        "steps-short-holds": ReferenceConfig(shape="steps", step_time=0.37, seed=11, amplitude=0.7),
+        "csv": ReferenceConfig(shape="csv", csv_path=str(f)),
+        "square-order8": ReferenceConfig(period=2.0, order=8, bandwidth=3.0),
+    }
+
+
+def _in_chunks(next_chunk, total, sizes):
+    """Concatenated ``next_chunk(m)`` outputs over ``total`` samples, m cycling through ``sizes``."""
+    parts, done, i = [], 0, 0
+    while done < total:
+        m = min(sizes[i % len(sizes)], total - done)
+        parts.append(next_chunk(m))
+        done, i = done + m, i + 1
+    return parts
+
+
+CHUNKINGS = [[1], [7], [3, 64, 1, 129], [1000]]
+
+
+def test_uniform_draws_do_not_depend_on_the_batch():
+    """What the streamed ``steps`` shape relies on: NumPy's ``Generator.uniform`` values do not
+    depend on how many are drawn per call (the first m of a draw of n are a draw of m)."""
+    n = 1001
+    whole = np.random.default_rng(7).uniform(-1.5, 1.5, n)
+    for m in (1, 2, 500, n):
+        assert np.array_equal(np.random.default_rng(7).uniform(-1.5, 1.5, m), whole[:m])
+    g = np.random.default_rng(7)
+    assert np.array_equal(np.concatenate(_in_chunks(lambda m: g.uniform(-1.5, 1.5, m), n, [1, 3, 64])), whole)
+
+
+@pytest.mark.parametrize("n", [1, 2, 63, 1000, 4001])
+def test_reference_stream_is_reference_trajectory_bit_for_bit(tmp_path, n):
+    """Oracle: the whole-run reference_trajectory, for every shape, for chunk sizes that do not
+    divide the run (n + 2 samples: the trajectory's yr has one sample more than its r)."""
+    from genfuzzy.reference import ReferenceStream
+
+    for name, cfg in _shapes(tmp_path).items():
+        r, yr = reference_trajectory(cfg, 0.05, n)
+        for sizes in CHUNKINGS:
+            s = ReferenceStream(cfg, 0.05)
+            parts = _in_chunks(s.next, n + 2, sizes)
+            assert s.position == n + 2
+            got_r = np.concatenate([p[0] for p in parts])
+            got_yr = np.concatenate([p[1] for p in parts])
+            assert np.array_equal(got_r[: n + 1], r), (name, sizes)
+            assert np.array_equal(got_yr, yr), (name, sizes)
+
+
+@pytest.mark.parametrize("n", [1, 64, 65, 129, 1001, 4097])
+def test_derivative_stream_is_reference_derivatives_bit_for_bit(tmp_path, monkeypatch, n):
+    """Oracle: the whole-run reference_derivatives under one BLAS thread (as in the loop), for
+    every shape and orders 3, 4, 5 and 8, with products of 128 rows (several blocks) and of the
+    default 4096."""
+    from threadpoolctl import threadpool_limits
+
+    from genfuzzy import reference
+    from genfuzzy.reference import DerivativeStream
+
+    configs = {**_shapes(tmp_path), "sine-order4": ReferenceConfig(shape="sine", period=3.0, order=4)}
+    with threadpool_limits(limits=1, user_api="blas"):
+        for block in (128, reference._DERIVATIVE_BLOCK):
+            monkeypatch.setattr(reference, "_DERIVATIVE_BLOCK", block)
+            for name, cfg in configs.items():
+                d = reference_derivatives(cfg, 0.05, n)
+                for sizes in CHUNKINGS:
+                    got = np.concatenate(_in_chunks(DerivativeStream(cfg, 0.05, n).next, n, sizes))
+                    assert np.array_equal(got, d), (name, block, sizes, int(np.sum(got != d)))
+
+
+def test_streams_reject_bad_requests():
+    from genfuzzy.reference import DerivativeStream, ReferenceStream
+
+    s = ReferenceStream(ReferenceConfig(), 0.05)
+    for bad in (-1, 1.5, True):
+        with pytest.raises(ValueError, match="integer >= 0"):
+            s.next(bad)
+    r, yr = s.next(0)
+    assert r.shape == yr.shape == (0,) and s.position == 0
+    d = DerivativeStream(ReferenceConfig(), 0.05, 10)
+    d.next(7)
+    with pytest.raises(ValueError, match="only 3 of the 10 rows"):
+        d.next(4)
+
+
+def test_steps_stream_holds_only_the_current_levels():
+    """The streamed ``steps`` shape keeps the levels of the chunk at hand, not one per hold."""
+    from genfuzzy.reference import ReferenceStream
+
+    s = ReferenceStream(ReferenceConfig(shape="steps", step_time=0.1), 0.05)
+    for _ in range(100):
+        s.next(50)  # 25 new levels per chunk
+    assert s._levels.size == 1 and s._level0 == int(np.floor(4999 * 0.05 / 0.1 + 1e-9))
