@@ -9,8 +9,10 @@ series CSV and its figures, in a temporary folder. ``--log stream`` (the default
 does) streams the per-sample log to the CSV in chunks and keeps in memory only the summary's
 per-period accumulators and every ``log_every``-th sample for the figures (at most 20,000 with
 ``log_every`` unset); ``--log memory`` keeps every sample in memory and writes the CSV at the end
-(the library's default for ``run_online``), for comparison. The JSON (``--out``) is rewritten after
-each run, so a long measurement that is stopped keeps the runs it finished.
+(the library's default for ``run_online``), for comparison. ``peak_rss_loop_mb`` is the peak at the
+run's last sample, before the summary and the figures (whose rendering of the whole run grows with
+the periods drawn in the same width). The JSON (``--out``) is rewritten after each run, so a long
+measurement that is stopped keeps the runs it finished.
 """
 
 from __future__ import annotations
@@ -27,13 +29,17 @@ from genfuzzy.scenarios import scenario_from_mapping
 hours, preset, gps, log = float(sys.argv[1]), sys.argv[2], int(sys.argv[3]), sys.argv[4]
 sc = scenario_from_mapping({"duration": hours * 3600.0, "identifier": {"preset": preset, "generations_per_sample": gps}}, "long")
 before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+loop_peak = []
+def last_sample(k, n):
+    if k == n - 1:  # the peak through the loop, before the summary and the figures
+        loop_peak.append(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
 t0 = time.perf_counter()
 with tempfile.TemporaryDirectory() as out:
-    res, summary = run_scenario(sc, out, stream=(log == "stream"))
+    res, summary = run_scenario(sc, out, stream=(log == "stream"), callback=last_sample)
     csv_mb = os.path.getsize(os.path.join(out, "long.csv")) / 2**20
 print(json.dumps({"hours": hours, "samples": res.n, "status": res.status, "seconds": time.perf_counter() - t0,
                   "ms_per_sample": res.ms_per_sample, "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-                  "rss_before_run_mb": before / 1024, "log": log, "log_every": res.log_every,
+                  "rss_before_run_mb": before / 1024, "peak_rss_loop_mb": loop_peak[0] if loop_peak else None, "log": log, "log_every": res.log_every,
                   "samples_in_memory": int(res.t.size), "csv_mb": csv_mb, "rmse_final": summary["rmse_final"]}))
 """
 
@@ -74,12 +80,15 @@ def main(argv=None) -> int:
         r = rows[-1]
         print(
             f"{r['hours']:g} h: {r['samples']} samples, {r['status']}, peak RSS {r['peak_rss_mb']:.1f} MB "
-            f"(before the run {r['rss_before_run_mb']:.1f} MB), {r['ms_per_sample']:.2f} ms/sample, "
+            f"(before the run {r['rss_before_run_mb']:.1f} MB, through the loop {r['peak_rss_loop_mb'] or 0:.1f} MB), "
+            f"{r['ms_per_sample']:.2f} ms/sample, "
             f"log {r['log']} (every {r['log_every']} in memory), CSV {r['csv_mb']:.1f} MB",
             flush=True,
         )
         if len(rows) >= 2:
             data["ratio"] = rows[-1]["peak_rss_mb"] / rows[0]["peak_rss_mb"]
+            if rows[-1]["peak_rss_loop_mb"] and rows[0]["peak_rss_loop_mb"]:
+                data["loop_ratio"] = rows[-1]["peak_rss_loop_mb"] / rows[0]["peak_rss_loop_mb"]
         if args.out:
             with open(args.out, "w") as fh:
                 json.dump({**data, "runs": rows}, fh, indent=2)
@@ -87,6 +96,7 @@ def main(argv=None) -> int:
     if len(rows) >= 2:
         print(
             f"peak RSS {rows[-1]['hours']:g} h / {rows[0]['hours']:g} h = {data['ratio']:.3f} (target < 1.10)"
+            + (f", through the loop {data['loop_ratio']:.3f}" if "loop_ratio" in data else "")
         )
     return 0
 
