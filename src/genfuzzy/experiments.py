@@ -206,8 +206,8 @@ def run_scenario(
     """Run one scenario; write ``<name>.csv`` and figures to ``out_dir`` if given.
 
     ``stream`` (the default): the time series is appended to ``<name>.csv`` in chunks as the run
-    goes (:class:`genfuzzy.runlog.StreamLog`), so the log's memory does not grow with the run and
-    a run that stops or fails midway leaves every sample up to the last; the returned result
+    goes (:class:`genfuzzy.runlog.StreamLog`), so the run's memory does not grow with its length
+    and a run that stops or fails midway leaves every sample up to the last; the returned result
     then holds every ``scenario.log_every``-th sample (all of them for runs of up to
     :data:`genfuzzy.runlog.FIGURE_SAMPLES` samples when ``log_every`` is unset), which the
     figures use, and the summary's accumulators over all samples. ``stream=False``: the whole run

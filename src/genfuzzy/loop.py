@@ -624,7 +624,9 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None, log=None, o
         Where the per-sample log goes. None (an :class:`~genfuzzy.runlog.ArrayLog`): every sample
         in the result's arrays. A :class:`~genfuzzy.runlog.StreamLog` appends the samples to a CSV
         file in chunks as the run goes and keeps only the summary's accumulators (the result's
-        ``stats``) and every ``log_every``-th sample (the result's arrays) in memory.
+        ``stats``) and every ``log_every``-th sample (the result's arrays) in memory. The loop
+        itself holds fixed-size buffers (rolling histories, the reference streamed chunk by
+        chunk), so with a StreamLog a run's memory does not grow with its length.
     observer : object or None
         Watches the fuzzy controller (ignored for the baselines; e.g.
         :class:`genfuzzy.views.RuleRecorder`): ``observer.on_warm_start(system, warm_info)`` once
