@@ -432,7 +432,8 @@ def test_detector_on_by_default_off_in_the_paper_preset_and_silent_while_trackin
     on, it does not fire in a run without a change, which is then bit-identical to the run
     without it (the innovation is computed, nothing acts on it)."""
     default = scenario_from_mapping({}).loop.detect
-    assert (default.ratio, default.discount, default.rescale, default.filter_scale) == (50.0, 0.03, 10.0, 0.4)
+    assert (default.ratio, default.memory, default.holdoff) == (200.0, 0.5, 30.0)
+    assert (default.discount, default.rescale, default.filter_scale) == (0.03, 10.0, 0.1)
     assert default == DetectConfig()  # the library's default is the scenario file's
     assert scenario_from_mapping({"identifier": {"preset": "paper"}}).loop.detect.ratio == 0.0
     _, off = _catch_run(detect={"ratio": 0.0})
@@ -452,10 +453,12 @@ def test_detector_fires_on_every_change_after_its_holdoff():
     assert times[0] >= 3.0 and np.all(np.diff(times) >= 3.0 - 1e-9)
 
 
-def test_detector_rule_recomputed_from_the_innovations(monkeypatch):
+@pytest.mark.parametrize("memory", [0.0, 0.3])
+def test_detector_rule_recomputed_from_the_innovations(monkeypatch, memory):
     """The detections equal those of the rule recomputed here from the identifier's own
     predictions: the innovation u - f(x) of every new row (the first best_output call of a
-    sample), its exponential average, the best cost at that moment, confirm and hold-off."""
+    sample), its exponential average, the lowest best cost over the last ``memory`` s of those
+    moments (memory 0: the cost at that moment), confirm and hold-off."""
     from genfuzzy.identification import Identifier
 
     calls = []  # (row, prediction, best cost) of every best_output call, in order
@@ -467,7 +470,7 @@ def test_detector_rule_recomputed_from_the_innovations(monkeypatch):
         return out
 
     monkeypatch.setattr(Identifier, "best_output", spy)
-    det = {"ratio": 20.0, "holdoff": 3.0, "confirm": 4, "time_constant": 0.4}
+    det = {"ratio": 20.0, "holdoff": 3.0, "confirm": 4, "time_constant": 0.4, "memory": memory}
     sc, res = _detect_run(det)
     dt, lead = sc.loop.dt, sc.loop.identifier.regressor.lead
     first = sc.loop.identifier.regressor.first_row + 1
@@ -477,13 +480,18 @@ def test_detector_rule_recomputed_from_the_innovations(monkeypatch):
     innov = [calls[first + 2 * j] for j in range(n - first)]
     gain = dt / det["time_constant"]
     level, run, rest, found = None, 0, int(round(det["holdoff"] / dt)), []
+    span = int(round(memory / dt))  # earlier moments the lowest cost is taken over
+    costs = [cost for _, _, cost in innov]
+    lowered = False  # the memory held a lower cost than the current one at some moment
     for j, (_, pred, cost) in enumerate(innov):
         k = first + j
         e2 = (res.u[k - lead] - pred) ** 2
         level = e2 if level is None else level + gain * (e2 - level)
+        bar = min(costs[max(0, j - span) : j + 1])
+        lowered = lowered or bar < cost
         if rest > 0:
             rest, run = rest - 1, 0
-        elif level > det["ratio"] * max(cost, 0.01):
+        elif level > det["ratio"] * max(bar, 0.01):
             run += 1
             if run >= det["confirm"]:
                 found.append(k * dt)
@@ -491,6 +499,7 @@ def test_detector_rule_recomputed_from_the_innovations(monkeypatch):
         else:
             run = 0
     assert found and found == list(res.detections)
+    assert lowered == (memory > 0)
 
 
 def test_detector_filter_scale_applies_only_under_the_measurement_filter():
@@ -580,7 +589,7 @@ def test_rescale_gain_matches_the_physics_of_the_load_change(monkeypatch):
     monkeypatch.setattr(loop_mod, "_rescaled_prior", spy)
     data = {
         "duration": 30.0,
-        "detect": {"ratio": 50.0, "discount": 0.03, "rescale": 10.0},
+        "detect": {"ratio": 200.0, "discount": 0.03, "rescale": 10.0, "holdoff": 15.0},
         "disturbance": [{"time": 20.0, "mass": 4.0}],
     }
     res = run_online(scenario_from_mapping(data, "t").loop, 4)

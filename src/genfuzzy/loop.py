@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import deque
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -181,7 +182,13 @@ class DetectConfig:
     Every sample, before the new row enters the window, the best chromosome predicts its target
     (the innovation ``e = u - f(x)``); an exponential average of ``e**2`` with time constant
     ``time_constant`` (s) is compared with the best chromosome's cost on the window (its mean
-    squared error, not below ``floor`` V^2). When the average exceeds ``ratio`` times that for
+    squared error, not below ``floor`` V^2), the lowest the cost was over the last ``memory`` s:
+    the rows of a change enter the window as they are tested and raise its cost at once (one
+    row of e**2 adds e**2 / window), so measured against the current cost an isolated large
+    innovation can never exceed ``window * dt / time_constant`` times it (40 by default), and
+    after a load change on a smooth reference the innovations stayed below ratio 50 in 4 of 5
+    seeds while they were 2,600-9,500 times the cost before the change (``memory = 0``: the
+    current cost, the behaviour before). When the average exceeds ``ratio`` times that for
     ``confirm`` samples in a row, every row then in the window has its weight multiplied by
     ``discount`` (rows pushed afterwards weigh 1). The detector rests for ``holdoff`` s after the
     start (the warm-start model meeting closed-loop data is no change of the plant) and after
@@ -204,14 +211,15 @@ class DetectConfig:
     average of the prior goes on from there.
     """
 
-    ratio: float = 50.0
+    ratio: float = 200.0
     time_constant: float = 0.5
     confirm: int = 5
-    holdoff: float = 20.0
+    holdoff: float = 30.0
     floor: float = 0.01
+    memory: float = 0.5
     discount: float = 0.03
     rescale: float = 10.0
-    filter_scale: float = 0.4
+    filter_scale: float = 0.1
 
     def __post_init__(self):
         for name, low, high, low_open in (
@@ -220,6 +228,7 @@ class DetectConfig:
             ("time_constant", 0.0, 1e4, True),
             ("holdoff", 0.0, 1e6, False),
             ("floor", 0.0, 1e6, True),
+            ("memory", 0.0, 1e4, False),
             ("discount", 0.0, 1.0, False),
             ("rescale", 0.0, 1e6, False),
         ):
@@ -708,6 +717,9 @@ def _run_online(config: LoopConfig, rng, *, callback, stop, log, observer) -> Ru
     det_level = math.nan  # exponential average of the squared innovation (V^2)
     det_run = 0
     det_rest = int(round(detect.holdoff / dt))  # samples left in the hold-off (also after the start)
+    det_costs = deque(
+        maxlen=int(round(detect.memory / dt)) + 1
+    )  # best costs the innovation is measured against
     detections = []
     rescale_base = None  # the prior held at the last detection, while the rescale lasts
     rescale_rows = 0  # rows pushed since that detection
@@ -768,10 +780,11 @@ def _run_online(config: LoopConfig, rng, *, callback, stop, log, observer) -> Ru
                     innovation = uf_h[i - lead] - ident.best_output(row_n)[0]
                     e2 = innovation * innovation
                     det_level = e2 if math.isnan(det_level) else det_level + det_gain * (e2 - det_level)
+                    det_costs.append(ident.state.best_cost)
                     if det_rest > 0:
                         det_rest -= 1
                         det_run = 0
-                    elif det_level > det_ratio * max(ident.state.best_cost, detect.floor):
+                    elif det_level > det_ratio * max(min(det_costs), detect.floor):
                         det_run += 1
                         if det_run >= detect.confirm:
                             window.discount(detect.discount)

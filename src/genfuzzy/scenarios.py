@@ -403,6 +403,7 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
         confirm=int(_number("detect.confirm", det["confirm"], low=1, high=1000, integer=True)),
         holdoff=float(_number("detect.holdoff", det["holdoff"], low=0, high=1e6)),
         floor=float(_number("detect.floor", det["floor"], low=0, low_open=True, high=1e6)),
+        memory=float(_number("detect.memory", det["memory"], low=0, high=1e4)),
         discount=float(_number("detect.discount", det["discount"], low=0, high=1)),
         rescale=float(_number("detect.rescale", det["rescale"], low=0, high=1e6)),
         filter_scale=float(
