@@ -432,8 +432,8 @@ def test_detector_on_by_default_off_in_the_paper_preset_and_silent_while_trackin
     on, it does not fire in a run without a change, which is then bit-identical to the run
     without it (the innovation is computed, nothing acts on it)."""
     default = scenario_from_mapping({}).loop.detect
-    assert (default.ratio, default.memory, default.holdoff) == (200.0, 0.5, 30.0)
-    assert (default.discount, default.rescale, default.filter_scale) == (0.03, 10.0, 0.1)
+    assert (default.ratio, default.memory, default.holdoff) == (400.0, 0.5, 30.0)
+    assert (default.discount, default.rescale, default.filter_scale) == (0.03, 10.0, 0.05)
     assert default == DetectConfig()  # the library's default is the scenario file's
     assert scenario_from_mapping({"identifier": {"preset": "paper"}}).loop.detect.ratio == 0.0
     _, off = _catch_run(detect={"ratio": 0.0})
@@ -589,7 +589,7 @@ def test_rescale_gain_matches_the_physics_of_the_load_change(monkeypatch):
     monkeypatch.setattr(loop_mod, "_rescaled_prior", spy)
     data = {
         "duration": 30.0,
-        "detect": {"ratio": 200.0, "discount": 0.03, "rescale": 10.0, "holdoff": 15.0},
+        "detect": {"ratio": 400.0, "discount": 0.03, "rescale": 10.0, "holdoff": 15.0},
         "disturbance": [{"time": 20.0, "mass": 4.0}],
     }
     res = run_online(scenario_from_mapping(data, "t").loop, 4)

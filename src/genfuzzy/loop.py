@@ -193,10 +193,13 @@ class DetectConfig:
     ``discount`` (rows pushed afterwards weigh 1). The detector rests for ``holdoff`` s after the
     start (the warm-start model meeting closed-loop data is no change of the plant) and after
     every detection.
-    Under the loop's measurement filter the detector fires at ``ratio * filter_scale``: the
-    filtered rows smooth a change's first innovations over the filter's time constant, and at
-    ratio 50 it missed every 3 kg change of the suite's noise cases; at 20 (scale 0.4) it caught
-    9 of 10 with no false alarm (README, "the detector under the measurement filter").
+    With that memory the innovations after the paper's load changes reach 730-16,000 times the
+    cost before them (5 in a row), at most 80 in runs without a change (random steps, dt 0.05 s)
+    and up to 290 while the model re-learns after a change at dt 0.02 s, hence ``ratio = 400``. Under the loop's measurement filter the detector fires at ``ratio *
+    filter_scale``: the noise raises the cost and the filter smooths a change's first
+    innovations over its time constant, so a 3 kg change reaches only 31-49 times the cost
+    before it at 0.005 rad of noise (at most 6 before the change); at 400 * 0.05 it fires after
+    every one (README, "the detector under the measurement filter").
     ``ratio = 0`` turns it off (the paper preset does; the default is on since it was measured
     to recover the 4 kg change in 3 periods in 10 of 10 seeds against 6 of 10). Measured in the
     README ("the change detector").
@@ -211,7 +214,7 @@ class DetectConfig:
     average of the prior goes on from there.
     """
 
-    ratio: float = 200.0
+    ratio: float = 400.0
     time_constant: float = 0.5
     confirm: int = 5
     holdoff: float = 30.0
@@ -219,7 +222,7 @@ class DetectConfig:
     memory: float = 0.5
     discount: float = 0.03
     rescale: float = 10.0
-    filter_scale: float = 0.1
+    filter_scale: float = 0.05
 
     def __post_init__(self):
         for name, low, high, low_open in (
