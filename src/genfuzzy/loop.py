@@ -195,9 +195,10 @@ class DetectConfig:
     every detection.
     With that memory the innovations after the paper's load changes reach 730-16,000 times the
     cost before them (5 in a row), at most 80 in runs without a change (random steps, dt 0.05 s)
-    and up to 290 while the model re-learns after a change at dt 0.02 s, hence ``ratio = 400``. Under the loop's measurement filter the detector fires at ``ratio *
-    filter_scale``: the noise raises the cost and the filter smooths a change's first
-    innovations over its time constant, so a 3 kg change reaches only 31-49 times the cost
+    and up to 290 while the model re-learns after a change at dt 0.02 s, hence ``ratio = 400``.
+    Under the loop's measurement filter the detector fires at ``ratio * filter_scale``: the
+    noise raises the cost and the filter smooths a change's first innovations over its time
+    constant, so a 3 kg change reaches only 31-49 times the cost
     before it at 0.005 rad of noise (at most 6 before the change); at 400 * 0.05 it fires after
     every one (README, "the detector under the measurement filter").
     ``ratio = 0`` turns it off (the paper preset does; the default is on since it was measured
@@ -763,9 +764,8 @@ def _run_online(config: LoopConfig, rng, *, callback, stop, log, observer) -> Ru
     det_level = math.nan  # exponential average of the squared innovation (V^2)
     det_run = 0
     det_rest = int(round(detect.holdoff / dt))  # samples left in the hold-off (also after the start)
-    det_costs = deque(
-        maxlen=int(round(detect.memory / dt)) + 1
-    )  # best costs the innovation is measured against
+    # The best costs of the last ``memory`` s: the innovation is measured against their lowest.
+    det_costs = deque(maxlen=int(round(detect.memory / dt)) + 1)
     detections = []
     rescale_base = None  # the prior held at the last detection, while the rescale lasts
     rescale_rows = 0  # rows pushed since that detection
