@@ -81,7 +81,7 @@ def _noise_stream(seed: int, std: float, n: int) -> np.ndarray:
         pytest.param({"ga": {"population": 20, "elite": 4}}, id="ga.population"),
         pytest.param({"ga": {"selection": "tournament"}}, id="ga.selection"),
         pytest.param({"identifier": {"warm_generations": 4}}, id="identifier.warm_generations"),
-        pytest.param({"identifier": {"generations_per_sample": 2}}, id="identifier.generations_per_sample"),
+        pytest.param({"identifier": {"generations_per_sample": 3}}, id="identifier.generations_per_sample"),
     ],
 )
 def test_noise_stream_independent_of_ga_settings(change):

@@ -70,6 +70,23 @@ def test_paper_preset_is_the_papers_configuration():
     assert ident.regressor.u_lags == (2, 3) and ident.regressor.coordinates == "lags"
     assert ident.n_rules == 60 and ident.n_genes == 780 and ident.mode == "ga"
     assert ident.ga.alpha_low == -1.1 and ident.ga.alpha_high == 1.1
+    # one generation per sample in the paper preset (the default runs two), unless set
+    assert sc.loop.generations_per_sample == 1
+    sc3 = scenario_from_mapping({"identifier": {"preset": "paper", "generations_per_sample": 3}})
+    assert sc3.loop.generations_per_sample == 3
+
+
+def test_scenario_defaults_are_the_library_defaults():
+    """The file's defaults (IDENTIFIER_KEYS) and the library's (LoopConfig, DEFAULT_REGRESSOR) agree."""
+    from genfuzzy.identification import DEFAULT_REGRESSOR
+    from genfuzzy.loop import LoopConfig
+
+    loop = scenario_from_mapping({}).loop
+    lib = LoopConfig()
+    assert loop.identifier.regressor == DEFAULT_REGRESSOR == lib.identifier.regressor
+    assert DEFAULT_REGRESSOR.y_lags == (0, 1, 2, 3, 4, 5) and DEFAULT_REGRESSOR.lead == 3
+    assert loop.generations_per_sample == lib.generations_per_sample == 2
+    assert loop.window == lib.window and loop.warm_generations == lib.warm_generations
 
 
 def test_paper_scenarios_names():

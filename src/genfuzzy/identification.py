@@ -107,7 +107,12 @@ class RegressorSpec:
         answers a voltage with the weights of its sampling zeros, about (1, 4, 1)/6 on
         u(k), u(k-1), u(k-2) for fast sampling (zeros near -3.73 and -0.27), so y(k+1) is
         governed by u(k-1) on average, and a lead-1 outputs-only inverse makes the arm lag the
-        reference by one sample (measured: see README).
+        reference by one sample (measured: see README). The default goes one step further,
+        lead 3 with six lags (y(k..k-5) -> u(k-3)). Our reading, consistent with the
+        measurements but not proved: the zero near -3.73 has no stable causal inverse, and one
+        more sample of preview with two more lags takes its anti-causal inverse (terms falling
+        as 0.27**j) one term further. Measured: with two generations per sample the final
+        tracking error after a load change falls 3-4x (README).
     """
 
     y_lags: tuple = (0, 1, 2, 3)
@@ -170,9 +175,10 @@ class RegressorSpec:
 
 #: The paper's equation (10): y(k..k-3), u(k-2), u(k-3) -> u(k-1), in raw lags.
 PAPER_REGRESSOR = RegressorSpec((0, 1, 2, 3), (2, 3), "lags", wrap=False)
-#: Outputs only (READING-NOTES section 5), in difference coordinates, angle wrapped, lead 2
-#: (y(k..k-3) -> u(k-2): see ``RegressorSpec.lead``).
-DEFAULT_REGRESSOR = RegressorSpec((0, 1, 2, 3), (), "differences", wrap=True, lead=2)
+#: Outputs only (READING-NOTES section 5), in difference coordinates, angle wrapped, six lags and
+#: lead 3 (y(k..k-5) -> u(k-3): see ``RegressorSpec.lead``; four lags with lead 2 were the default
+#: until the eighth session, measured in the README's honest notes).
+DEFAULT_REGRESSOR = RegressorSpec((0, 1, 2, 3, 4, 5), (), "differences", wrap=True, lead=3)
 
 
 def valid_indices(n_samples: int, spec: RegressorSpec) -> np.ndarray:

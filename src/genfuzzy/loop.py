@@ -293,7 +293,9 @@ class LoopConfig:
     window : int
         Rows in the identifier's sliding window (W).
     generations_per_sample : int
-        GA generations per sample online (0 freezes the identifier: no online learning).
+        GA generations per sample online (0 freezes the identifier: no online learning). 2 by
+        default: with the six-lag, lead-3 regressor the second generation halves the final
+        tracking error after a load change (README, honest notes); the paper preset runs 1.
     warm_generations : int
         Offline generations on excitation data before the loop starts (0: no warm start; the
         controller then starts from the untrained initial population).
@@ -374,7 +376,7 @@ class LoopConfig:
     reference: ReferenceConfig = field(default_factory=ReferenceConfig)
     identifier: IdentifierConfig = field(default_factory=IdentifierConfig)
     window: int = 400
-    generations_per_sample: int = 1
+    generations_per_sample: int = 2
     warm_generations: int = 200
     online_mutation_scale: float = 0.05
     anchor_rows: int = 0

@@ -62,11 +62,11 @@ FAULT_KEYS = {"dropout_rate": 0.0, "spike_rate": 0.0, "spike_size": 0.5, "stuck_
 IDENTIFIER_KEYS = {
     "preset": "default",
     "rules": 10,
-    "y_lags": [0, 1, 2, 3],
+    "y_lags": [0, 1, 2, 3, 4, 5],
     "u_lags": [],
     "coordinates": "differences",
     "wrap": True,
-    "lead": 2,
+    "lead": 3,
     "mode": "hybrid",
     "consequent": "linear",
     "ridge": 0.1,
@@ -79,7 +79,7 @@ IDENTIFIER_KEYS = {
     "min_width": 0.02,
     "max_width": 4.0,
     "window": 400,
-    "generations_per_sample": 1,
+    "generations_per_sample": 2,
     "warm_generations": 200,
     "online_mutation_scale": 0.05,
     "anchor_rows": 0,
@@ -280,7 +280,11 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
         )
     gps = _number(
         "identifier.generations_per_sample",
-        ident_data.get("generations_per_sample", defaults["generations_per_sample"]),
+        # the paper preset keeps one generation per sample (its runs stay those measured before
+        # the default went to 2; the paper does not say how many it ran per sample)
+        ident_data.get(
+            "generations_per_sample", 1 if preset == "paper" else defaults["generations_per_sample"]
+        ),
         low=0,
         high=1000,
         integer=True,
@@ -659,7 +663,13 @@ SUITE_CASES = {
         "reference": {"shape": "steps", "amplitude": 1.2, "step_time": 5.0},
         "disturbance": [{"time": 60.0, "mass": 3.0}],
     },
-    "dt-0.02": {"dt": 0.02, "disturbance": [{"time": 60.0, "mass": 3.0}]},
+    # At 20 ms per sample the user keeps one GA generation per sample (two take about half the
+    # sample period on this machine with two runs at a time; see the README's suite section).
+    "dt-0.02": {
+        "dt": 0.02,
+        "identifier": {"generations_per_sample": 1},
+        "disturbance": [{"time": 60.0, "mass": 3.0}],
+    },
 }
 
 
