@@ -238,13 +238,13 @@ def test_linear_non_finite_inputs_give_nan_not_an_error():
 
 
 def test_linear_kernel_on_the_online_identifier():
-    """The default identifier's shapes (R 10, n 4, window 400) from its own initial population."""
+    """The default identifier's shapes (R 10, n 6, window 400) from its own initial population."""
     from genfuzzy.identification import IdentifierConfig, initial_population
 
     cfg = IdentifierConfig()
     rng = np.random.default_rng(15)
-    X = rng.uniform(0, 1, (400, 4))
-    t = np.sin(4 * X[:, 0]) + X[:, 1] * X[:, 2] - X[:, 3]
+    X = rng.uniform(0, 1, (400, cfg.n_inputs))
+    t = np.sin(4 * X[:, 0]) + X[:, 1] * X[:, 2] - X[:, 3] + 0.5 * X[:, -1]
     genes = initial_population(cfg, X, t, rng)
     c, w, y, a = cfg.decode(genes)
     _assert_linear_close(
@@ -276,8 +276,8 @@ def test_linear_lane_blocking_does_not_change_results():
 
     cfg = IdentifierConfig()
     rng = np.random.default_rng(18)
-    X = rng.uniform(0, 1, (400, 4))
-    t = np.sin(4 * X[:, 0]) + X[:, 1] * X[:, 2] - X[:, 3]
+    X = rng.uniform(0, 1, (400, cfg.n_inputs))
+    t = np.sin(4 * X[:, 0]) + X[:, 1] * X[:, 2] - X[:, 3] + 0.5 * X[:, -1]
     genes = np.concatenate([initial_population(cfg, X, t, rng) for _ in range(2)])[:50]
     c, w, y, a = cfg.decode(genes)
     full = fit_linear(c, w, y, a, X, t, cfg.ridge)

@@ -225,10 +225,13 @@ def test_forgetting_off_passes_no_weights(monkeypatch):
 
 
 # ------------------------------------------------------------------------------ the catch
+#: A short setup for the catch and the detector's mechanics. One GA generation per sample (the
+#: default runs two): the spies below take the identifier's generation calls (window of 100 rows)
+#: as one per sample.
 CATCH_BASE = {
     "duration": 24.0,
     "reference": {"period": 8.0},
-    "identifier": {"window": 100, "warm_generations": 30},
+    "identifier": {"window": 100, "warm_generations": 30, "generations_per_sample": 1},
     "excitation": {"duration": 30.0},
 }
 
@@ -239,9 +242,9 @@ def _catch_run(catch=None, **extra):
     return sc, run_online(sc.loop, 0)
 
 
-def _default_run(catch, mass, seed=0):
-    """The default identifier, 70 s, 2 -> ``mass`` kg at 30 s (None: no change)."""
-    data = {"duration": 70.0, "catch": catch}
+def _default_run(catch, mass, seed=0, duration=70.0):
+    """The default identifier, ``duration`` s, 2 -> ``mass`` kg at 30 s (None: no change)."""
+    data = {"duration": duration, "catch": catch}
     if mass is not None:
         data["disturbance"] = [{"time": 30.0, "mass": mass}]
     return run_online(scenario_from_mapping(data, "t").loop, seed)
@@ -254,9 +257,11 @@ def _last_rms(r, samples=400):
 
 def test_catch_stops_the_runaway_arm_after_a_load_drop():
     """2 -> 0.5 kg with the default identifier: without the catch the arm spins (turns away from
-    the reference); with it the arm stops within a turn and tracks again."""
-    off = _default_run({"speed": 0.0}, 0.5)
-    on = _default_run({}, 0.5)
+    the reference); with it the arm stops within a turn and tracks again. 90 s: with six lags
+    and lead 3 the last 20 s of a 70 s run are still re-learning (0.145 rad; seed 0, measured),
+    those of 90 s track (0.017 rad, against 0.33 without the catch)."""
+    off = _default_run({"speed": 0.0}, 0.5, duration=90.0)
+    on = _default_run({}, 0.5, duration=90.0)
     assert off.catch_samples == 0 and on.catch_samples > 0
     assert np.max(np.abs(off.theta - off.yr)) > 4 * np.pi
     assert np.max(np.abs(on.theta - on.yr)) < 2 * np.pi
@@ -321,12 +326,14 @@ def test_catch_brakes_with_its_gain_and_discounts_the_window(monkeypatch, lead):
 def test_catch_lead_shortens_the_braking_after_a_load_drop():
     """The armature lag (La/Ra = 1 s) makes a plain velocity brake act late; the lead that
     cancels it stops the runaway with fewer braking samples, and the arm tracks better in the
-    period after (2 -> 1 kg at 30 s with the default identifier; measured on seeds 0-2: 16-18
-    braking samples against 29-57, wrapped RMSE of the last 20 s 0.02-0.04 against 0.07-0.17)."""
+    period after (2 -> 1 kg at 30 s with the default identifier; measured on seeds 0-2 with six
+    lags, lead 3 and two generations per sample: 14-15 braking samples against 17-77, wrapped
+    RMSE of the last 20 s 0.040-0.043 against 0.041-0.23; seed 0, tested: 15 against 39, 0.043
+    against 0.077. With four lags and lead 2: 16-18 against 29-57, 0.02-0.04 against 0.07-0.17)."""
     plain = _default_run({"lead": 0.0, "speed": 2.0, "discount": 0.05}, 1.0)
     lead = _default_run({"lead": 1.0, "speed": 2.0, "discount": 0.05}, 1.0)
-    assert 0 < lead.catch_samples < plain.catch_samples
-    assert _last_rms(lead) < 0.5 * _last_rms(plain)
+    assert 0 < lead.catch_samples < 0.5 * plain.catch_samples
+    assert _last_rms(lead) < 0.7 * _last_rms(plain)
 
 
 def test_the_loop_runs_blas_on_one_thread():
@@ -428,7 +435,7 @@ def test_detector_forgets_the_window_right_after_a_load_change(monkeypatch):
 
 
 def test_detector_on_by_default_off_in_the_paper_preset_and_silent_while_tracking():
-    """On by default (ratio 50, discount 0.03, rescale 10 s), off (ratio 0) in the paper preset;
+    """On by default (ratio 400, discount 0.03, rescale 10 s), off (ratio 0) in the paper preset;
     on, it does not fire in a run without a change, which is then bit-identical to the run
     without it (the innovation is computed, nothing acts on it)."""
     default = scenario_from_mapping({}).loop.detect
@@ -437,7 +444,9 @@ def test_detector_on_by_default_off_in_the_paper_preset_and_silent_while_trackin
     assert default == DetectConfig()  # the library's default is the scenario file's
     assert scenario_from_mapping({"identifier": {"preset": "paper"}}).loop.detect.ratio == 0.0
     _, off = _catch_run(detect={"ratio": 0.0})
-    _, on = _catch_run(detect={"ratio": 20.0, "holdoff": 2.0})
+    # a quarter of the default ratio, after a 2 s hold-off (with six lags this short setup's
+    # model fires at ratio 20-50 at 4.25 s, still learning; four lags did not at 20)
+    _, on = _catch_run(detect={"ratio": 100.0, "holdoff": 2.0})
     _, by_default = _catch_run()
     assert off.detections == on.detections == by_default.detections == ()
     for name in ("theta", "u", "best_cost"):

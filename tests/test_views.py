@@ -171,7 +171,8 @@ def test_observer_changes_nothing_and_figures_are_written(tmp_path):
     data = json.loads((views / "tiny-rules.json").read_text())
     assert [s["label"] for s in data["snapshots"]] == ["warm start", "before change at 4 s", "end"]
     assert data["firing_rows"] == res.n and len(data["mean_firing"]) == sc.loop.identifier.n_rules
-    assert data["snapshots"][0]["input_units"] == ["rad", "rad/s", "rad/s$^2$", "rad/s$^3$"]
+    units = ["rad", "rad/s", "rad/s$^2$", "rad/s$^3$", "rad/s$^4$", "rad/s$^5$"]  # six lags (default)
+    assert data["snapshots"][0]["input_units"] == units[: sc.loop.identifier.n_inputs]
     moves = [(m["from"], m["to"]) for m in data["movement"]]
     assert moves == [
         ("warm start", "before change at 4 s"),
