@@ -1,23 +1,25 @@
-"""How well can any outputs-only sampled inverse track? A floor for the fuzzy inverse controller.
+"""A structured least-squares inverse beside the fuzzy inverse controller (not a floor).
 
     python scripts/inverse_floor.py --out docs/results/inverse-floor.json
 
 The exact-model inverse (the baseline of ``genfuzzy compare``) evaluates equation (1) on the true
 parameters and on the reference model's exact derivatives between samples. An inverse learned from
-samples sees only the sampled angle. This script asks what the best such inverse of genfuzzy's
-structure gives when nothing has to be learned online: rows ``y(k), ..., y(k - L + 1)`` (in
-difference coordinates, angle wrapped) -> ``u(k - lead)``, with features that contain the arm's
-inverse exactly in continuous time (the differences, and ``sin``/``cos`` of the angle times the
-first two differences, as in equation (1)), fitted by least squares to the exact-model inverse's
-own closed-loop data (200 s of the default square-wave reference at the given mass, dt 0.05 s),
-then used as a feedforward controller exactly as genfuzzy's inverse is (the reference read
-``lead`` samples ahead). It reports the voltage fit error and the tracking RMSE over the last
-period next to the exact-model inverse's.
+samples sees only the sampled angle. This script fits an inverse of genfuzzy's row structure with
+nothing to learn online: rows ``y(k), ..., y(k - L + 1)`` (in difference coordinates, angle
+wrapped) -> ``u(k - lead)``, with features that contain the arm's inverse exactly in continuous
+time (the differences, and ``sin``/``cos`` of the angle times the first two differences, as in
+equation (1)), fitted by least squares to the exact-model inverse's own closed-loop data (200 s
+of the default square-wave reference at the given mass, dt 0.05 s), then used as a feedforward
+controller exactly as genfuzzy's inverse is (the reference read ``lead`` samples ahead). It
+reports the voltage fit error and the tracking RMSE over the last period next to the exact-model
+inverse's.
 
-With a zero-order hold the voltage is not a function of the sampled angles alone (each sample of
-the angle answers a weighted mix of three voltages), so the fit error does not go to zero however
-many lags are used; the tracking RMSE of this structured, offline, noise-free inverse is a floor
-of what genfuzzy's learned, online one of the same rows can be expected to reach.
+Under a zero-order hold the voltage is not a function of the sampled angles alone (each sample
+of the angle answers a weighted mix of three voltages), so the fit error does not go to zero
+however many lags are used. The script was written as a floor for genfuzzy's learned inverse of
+the same rows; it is not one: genfuzzy's first-order fuzzy model, refitted online on its own
+closed-loop data, ends below it (six lags, lead 3: 0.0006-0.0037 rad at 3 kg against this fit's
+0.0052; README, honest notes). Its features are the limit, not the sampled rows.
 """
 
 from __future__ import annotations

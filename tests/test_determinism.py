@@ -13,7 +13,7 @@ from dataclasses import fields
 import numpy as np
 import pytest
 
-from genfuzzy.experiments import run_scenario, write_json
+from genfuzzy.experiments import TIMING_KEYS, run_scenario, write_json
 from genfuzzy.loop import RunResult, run_online
 from genfuzzy.scenarios import scenario_from_mapping
 
@@ -23,7 +23,6 @@ TINY = {
     "identifier": {"window": 30, "warm_generations": 2},
     "excitation": {"duration": 5.0},
 }
-TIMING_KEYS = ("ms_per_sample", "seconds", "real_time_ratio")
 ARRAYS = [f.name for f in fields(RunResult) if f.type == "np.ndarray"]
 
 

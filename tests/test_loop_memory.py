@@ -85,7 +85,7 @@ def _same(a, b) -> bool:
 
 def _assert_same_result(a, b):
     for name, value in vars(a).items():
-        if name not in ("seconds", "loop_seconds", "timeseries"):
+        if name not in ("seconds", "loop_seconds", "timeseries", "sample_times"):  # wall clock
             assert _same(value, getattr(b, name)), name
 
 

@@ -11,7 +11,7 @@ import pytest
 
 from genfuzzy import metrics
 from genfuzzy.animation import read_timeseries
-from genfuzzy.experiments import run_scenario, summarize_run, write_timeseries
+from genfuzzy.experiments import TIMING_KEYS, run_scenario, summarize_run, write_timeseries
 from genfuzzy.loop import run_online
 from genfuzzy.runlog import FIELDS, FIGURE_SAMPLES, RunStats, StreamLog, auto_log_every
 from genfuzzy.scenarios import scenario_from_mapping
@@ -27,7 +27,7 @@ BUSY = {
     "noise_std": 0.001,
     "faults": {"dropout_rate": 0.02, "spike_rate": 0.01, "spike_size": 2.0},
 }
-TIMING = {"ms_per_sample", "real_time_ratio", "seconds"}
+TIMING = set(TIMING_KEYS)
 FROZEN = {"identifier": {"window": 60, "warm_generations": 5, "generations_per_sample": 0}}
 
 

@@ -11,7 +11,7 @@ import textwrap
 import pytest
 
 from genfuzzy import sweep
-from genfuzzy.experiments import run_scenario
+from genfuzzy.experiments import TIMING_KEYS, run_scenario
 from genfuzzy.report import seed_statistics
 from genfuzzy.scenarios import apply_overrides, parse_override, scenario_from_mapping
 
@@ -38,7 +38,7 @@ mass = 3.0
 """
 GRID = ["disturbance.0.mass=1.0,3.0"]
 SEEDS = [0, 1, 2]
-TIMING = ("seconds", "ms_per_sample", "real_time_ratio")
+TIMING = TIMING_KEYS
 
 
 def tasks():

@@ -125,6 +125,33 @@ def settings_dict(scenario: Scenario) -> dict:
     )
 
 
+#: The summary's keys that are wall-clock measurements: they differ between runs of the same seed
+#: (everything else is bit-for-bit reproducible).
+TIMING_KEYS = (
+    "ms_per_sample",
+    "real_time_ratio",
+    "seconds",
+    "sample_ms_median",
+    "sample_ms_p99",
+    "sample_ms_max",
+    "overrun_samples",
+)
+
+
+def _sample_time_summary(result: RunResult) -> dict:
+    """Per-sample wall time of the loop (:class:`genfuzzy.loop.SampleTimes`): median, p99, max
+    (ms) and the samples that took longer than dt."""
+    times = result.sample_times
+    if times is None:
+        return {
+            "sample_ms_median": None,
+            "sample_ms_p99": None,
+            "sample_ms_max": None,
+            "overrun_samples": None,
+        }
+    return times.summary()
+
+
 def summarize_run(scenario: Scenario, result: RunResult) -> dict:
     """The summary metrics of one run (see the README for the definitions).
 
@@ -166,6 +193,7 @@ def summarize_run(scenario: Scenario, result: RunResult) -> dict:
             "change_detections": list(result.detections),
             "ms_per_sample": result.ms_per_sample,
             "real_time_ratio": (loop.dt * 1e3) / result.ms_per_sample if result.ms_per_sample > 0 else None,
+            **_sample_time_summary(result),
             "samples": result.n,
             "seconds": result.seconds,
             "period_rmse": track.get("period_rmse"),

@@ -17,6 +17,7 @@ Load changes replace plant parameters at scheduled times. The controller can als
 
 from __future__ import annotations
 
+import bisect
 import math
 import time
 from collections import deque
@@ -405,6 +406,63 @@ class LoopConfig:
         return int(round(self.duration / self.dt))
 
 
+class SampleTimes:
+    """Wall time of every sample of the online loop, in bounded memory: a histogram on fixed
+    geometric bins (1 us to 100 s, 800 bins, each 2.3 % wide), the largest time, and the samples
+    that took longer than the sample period ``dt`` (overruns: an online controller late).
+
+    A sample's time runs from the start of its loop iteration to the start of the next (the
+    plant step, the identifier's generations, the controller, logging, callbacks: all of it).
+    :meth:`quantile` returns the upper edge of the bin holding the quantile (capped at the
+    largest time), so it is never below the exact order statistic and at most one bin (2.3 %)
+    above it (tested against a sorted list).
+    """
+
+    EDGES = np.geomspace(1e-6, 100.0, 801)
+
+    def __init__(self, dt: float):
+        self.dt = float(dt)
+        self._edges = self.EDGES.tolist()
+        self.counts = [0] * (len(self._edges) + 1)  # up to 1 us, the 800 bins, above 100 s
+        self.n = 0
+        self.max = 0.0
+        self.overruns = 0
+
+    def add(self, seconds: float) -> None:
+        self.counts[bisect.bisect_left(self._edges, seconds)] += 1
+        self.n += 1
+        if seconds > self.max:
+            self.max = seconds
+        if seconds > self.dt:
+            self.overruns += 1
+
+    def quantile(self, q: float) -> float | None:
+        """An upper bound (within one bin, 2.3 %) of the q-quantile in s; None without samples."""
+        if self.n == 0:
+            return None
+        rank = max(1, math.ceil(q * self.n))  # the rank-th smallest time
+        seen = 0
+        for i, c in enumerate(self.counts):
+            seen += c
+            if seen >= rank:
+                return min(self._edges[i], self.max) if i < len(self._edges) else self.max
+        return self.max
+
+    def summary(self) -> dict:
+        """Milliseconds: median, 99th percentile (upper bounds, see :meth:`quantile`), max; and
+        the overrun count."""
+
+        def ms(v):
+            return None if v is None else 1e3 * v
+
+        return {
+            "sample_ms_median": ms(self.quantile(0.5)),
+            "sample_ms_p99": ms(self.quantile(0.99)),
+            "sample_ms_max": ms(self.max) if self.n else None,
+            "overrun_samples": self.overruns,
+        }
+
+
 @dataclass(frozen=True)
 class RunResult:
     """Time series and status of one online run (arrays of length ``n`` = samples completed).
@@ -444,6 +502,7 @@ class RunResult:
     timeseries: object = None
     catch_samples: int = 0
     detections: tuple = ()
+    sample_times: SampleTimes | None = None
 
     @property
     def n(self) -> int:
@@ -773,8 +832,14 @@ def _run_online(config: LoopConfig, rng, *, callback, stop, log, observer) -> Ru
     rescale_rows = 0  # rows pushed since that detection
     rescale_end = -1  # last sample of the rescale
     loop_start = time.perf_counter()
+    timer = SampleTimes(dt)
+    tick = loop_start
     k = 0
     for k in range(n):
+        if k:
+            now = time.perf_counter()
+            timer.add(now - tick)
+            tick = now
         tk = k * dt
         while next_dist < len(schedule) and schedule[next_dist].time <= tk + 1e-9:
             arm.params = schedule[next_dist].apply(arm.params)
@@ -960,7 +1025,10 @@ def _run_online(config: LoopConfig, rng, *, callback, stop, log, observer) -> Ru
     else:
         k = n
     done = k
-    loop_seconds = time.perf_counter() - loop_start
+    end = time.perf_counter()
+    if done > timer.n:  # the last sample's iteration
+        timer.add(end - tick)
+    loop_seconds = end - loop_start
     return RunResult(
         **log.finish(done),
         status=status,
@@ -971,4 +1039,5 @@ def _run_online(config: LoopConfig, rng, *, callback, stop, log, observer) -> Ru
         warm_start=warm_info,
         catch_samples=catch_samples,
         detections=tuple(detections),
+        sample_times=timer,
     )

@@ -18,6 +18,8 @@ COLUMNS = (
     ("catch_samples", "caught"),
     ("change_detections", "detected at (s)"),
     ("ms_per_sample", "ms/sample"),
+    ("sample_ms_p99", "p99 ms/sample"),
+    ("overrun_samples", "samples over dt"),
     ("status", "status"),
 )
 

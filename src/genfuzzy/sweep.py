@@ -73,9 +73,10 @@ METRICS = (
     "recovery_time_s",
     "max_abs_voltage",
     "ms_per_sample",
+    "sample_ms_p99",
 )
 # Wall-clock quantities: they differ from run to run and are left out of the identity guarantee.
-TIMING_KEYS = ("ms_per_sample",)
+TIMING_KEYS = ("ms_per_sample", "sample_ms_p99")
 TASK_FORMAT = "genfuzzy-sweep-task/1"
 # Statuses that are a run's deterministic outcome; a task file with another status (an exception
 # in the task, "error") is run again by --resume. Interrupted runs are never written.
