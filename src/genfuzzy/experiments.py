@@ -26,7 +26,14 @@ from .identification import (
     valid_indices,
     wrap_angle,
 )
-from .loop import ExcitationConfig, RunResult, excitation_data, excitation_voltage, run_online
+from .loop import (
+    SAMPLE_TIME_KEYS,
+    ExcitationConfig,
+    RunResult,
+    excitation_data,
+    excitation_voltage,
+    run_online,
+)
 from .plant import ArmParams
 from .runlog import COLUMNS, FIELDS, RunStats, StreamLog, timeseries_rows
 from .scenarios import Scenario
@@ -127,29 +134,14 @@ def settings_dict(scenario: Scenario) -> dict:
 
 #: The summary's keys that are wall-clock measurements: they differ between runs of the same seed
 #: (everything else is bit-for-bit reproducible).
-TIMING_KEYS = (
-    "ms_per_sample",
-    "real_time_ratio",
-    "seconds",
-    "sample_ms_median",
-    "sample_ms_p99",
-    "sample_ms_max",
-    "overrun_samples",
-)
+TIMING_KEYS = ("ms_per_sample", "real_time_ratio", "seconds", *SAMPLE_TIME_KEYS)
 
 
 def _sample_time_summary(result: RunResult) -> dict:
     """Per-sample wall time of the loop (:class:`genfuzzy.loop.SampleTimes`): median, p99, max
     (ms) and the samples that took longer than dt."""
     times = result.sample_times
-    if times is None:
-        return {
-            "sample_ms_median": None,
-            "sample_ms_p99": None,
-            "sample_ms_max": None,
-            "overrun_samples": None,
-        }
-    return times.summary()
+    return dict.fromkeys(SAMPLE_TIME_KEYS) if times is None else times.summary()
 
 
 def summarize_run(scenario: Scenario, result: RunResult) -> dict:

@@ -406,6 +406,11 @@ class LoopConfig:
         return int(round(self.duration / self.dt))
 
 
+#: The summary keys of :meth:`SampleTimes.summary` (one list: the summary, its placeholder for a
+#: result without timer, and the wall-clock keys the tests leave out all read it).
+SAMPLE_TIME_KEYS = ("sample_ms_median", "sample_ms_p99", "sample_ms_max", "overrun_samples")
+
+
 class SampleTimes:
     """Wall time of every sample of the online loop, in bounded memory: a histogram on fixed
     geometric bins (1 us to 100 s, 800 bins, each 2.3 % wide), the largest time, and the samples
@@ -455,12 +460,13 @@ class SampleTimes:
         def ms(v):
             return None if v is None else 1e3 * v
 
-        return {
-            "sample_ms_median": ms(self.quantile(0.5)),
-            "sample_ms_p99": ms(self.quantile(0.99)),
-            "sample_ms_max": ms(self.max) if self.n else None,
-            "overrun_samples": self.overruns,
-        }
+        values = (
+            ms(self.quantile(0.5)),
+            ms(self.quantile(0.99)),
+            ms(self.max) if self.n else None,
+            self.overruns,
+        )
+        return dict(zip(SAMPLE_TIME_KEYS, values, strict=True))
 
 
 @dataclass(frozen=True)

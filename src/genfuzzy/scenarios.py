@@ -663,8 +663,8 @@ SUITE_CASES = {
         "reference": {"shape": "steps", "amplitude": 1.2, "step_time": 5.0},
         "disturbance": [{"time": 60.0, "mass": 3.0}],
     },
-    # At 20 ms per sample the user keeps one GA generation per sample (two take about half the
-    # sample period on this machine with two runs at a time; see the README's suite section).
+    # At 20 ms per sample the user keeps one GA generation per sample (one took 9-15 ms per sample
+    # in the suite, two runs at a time; two would take about the whole period; README, suite).
     "dt-0.02": {
         "dt": 0.02,
         "identifier": {"generations_per_sample": 1},
