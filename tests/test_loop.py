@@ -303,7 +303,12 @@ def test_catch_brakes_with_its_gain_and_discounts_the_window(monkeypatch, lead):
 
     monkeypatch.setattr(Identifier, "generation", spy)
     catch = {"discount": 0.25, "lead": lead}
-    data = {**CATCH_BASE, "catch": catch, "disturbance": [{"time": 8.0, "mass": 0.5}]}
+    data = {
+        **CATCH_BASE,
+        "catch": catch,
+        "feedback": {"kd": 0.5},
+        "disturbance": [{"time": 8.0, "mass": 0.5}],
+    }
     sc = scenario_from_mapping(data, "t")
     assert sc.loop.catch.lead == lead
     res = run_online(sc.loop, 0, observer=Feedforward())
@@ -311,10 +316,14 @@ def test_catch_brakes_with_its_gain_and_discounts_the_window(monkeypatch, lead):
     ff = np.array(ff)
     dt = sc.loop.dt
     speed_err = np.diff(res.y) / dt - np.diff(res.yr) / dt
-    braked = ~np.isclose(res.u_command[1:], ff[1:], rtol=0, atol=1e-12)
-    assert braked.sum() == res.catch_samples
     rate = np.diff(speed_err, prepend=0.0) / dt  # the loop's speed error starts from 0
-    expected = ff[1:][braked] - 10.0 * (speed_err[braked] + lead * rate[braked])
+    # The feedback term set here, kd x the tracking error's rate (= -speed_err), is on every sample.
+    kd = sc.loop.feedback_gains[1]
+    assert kd == 0.5
+    fed = ff[1:] - kd * speed_err
+    braked = ~np.isclose(res.u_command[1:], fed, rtol=0, atol=1e-9)
+    assert braked.sum() == res.catch_samples
+    expected = fed[braked] - 10.0 * (speed_err[braked] + lead * rate[braked])
     assert np.allclose(res.u_command[1:][braked], expected, rtol=1e-12, atol=1e-9)
     release = sc.loop.catch.release * sc.loop.catch.speed
     assert np.all(np.abs(speed_err[braked]) >= release)  # released below half the threshold
@@ -382,6 +391,48 @@ def test_catch_never_acts_while_tracking_so_the_run_is_unchanged():
     assert on.catch_samples == 0
     for name in ("theta", "u", "best_cost"):
         assert np.array_equal(getattr(off, name), getattr(on, name), equal_nan=True)
+
+
+@pytest.mark.parametrize("gains", [(0.0, 1.0), (2.0, 0.5)])
+def test_feedback_term_is_added_to_the_exact_inverse(gains):
+    """The exact inverse's feedforward depends on the reference only, so the difference between
+    a run with feedback and one without is the feedback term, recomputed here from the run's own
+    measured angle and reference: Kp e + Kd (e(k) - e(k-1)) / dt, e = yr - y (0 rate at k = 0).
+    A load change at 4 s keeps the tracking error away from zero."""
+    base = {"controller": "exact", "duration": 12.0, "disturbance": [{"time": 4.0, "mass": 3.0}]}
+    plain = _scenario(**base, feedback={"kp": 0.0, "kd": 0.0})
+    fed = _scenario(**base, feedback={"kp": gains[0], "kd": gains[1]})
+    assert fed.loop.feedback_gains == gains
+    a = run_online(plain.loop, 0)
+    b = run_online(fed.loop, 0)
+    e = b.yr - b.y
+    term = gains[0] * e + gains[1] * np.diff(e, prepend=e[0]) / fed.loop.dt
+    assert np.max(np.abs(term)) > 0.1  # the term is not negligible
+    assert np.allclose(b.u_command - a.u_command, term, rtol=1e-9, atol=1e-9)
+    assert not np.allclose(a.theta, b.theta)
+
+
+def test_feedback_is_off_by_default_and_in_the_paper_preset_and_reaches_compare():
+    """No feedback by default (the pure inverse feedforward), nor in the paper preset unless set;
+    compare's exact-model inverse gets the same term as genfuzzy when one is set (like for like)."""
+    from genfuzzy.scenarios import compare_scenarios
+
+    assert scenario_from_mapping({}).loop.feedback_gains == (0.0, 0.0)
+    paper = {"identifier": {"preset": "paper"}}
+    assert scenario_from_mapping(paper).loop.feedback_gains == (0.0, 0.0)
+    assert scenario_from_mapping({**paper, "feedback": {"kd": 2.0}}).loop.feedback_gains == (0.0, 2.0)
+    runs = compare_scenarios(quick=True, base={"feedback": {"kd": 1.0}}, masses=(3.0,))
+    gains = {v: sc.loop.feedback_gains for (_, v), sc in runs.items()}
+    assert gains == {
+        "genfuzzy": (0.0, 1.0),
+        "paper-preset": (0.0, 1.0),  # set explicitly: the user's setting wins over the preset's
+        "frozen": (0.0, 1.0),
+        "pid": (0.0, 1.0),  # not read by the PID controller
+        "exact-inverse": (0.0, 1.0),
+    }
+    assert runs[(3.0, "exact-inverse")].loop.controller == "exact"
+    plain = compare_scenarios(quick=True, masses=(3.0,))
+    assert all(sc.loop.feedback_gains == (0.0, 0.0) for sc in plain.values())
 
 
 def test_paper_preset_has_no_catch():

@@ -343,10 +343,14 @@ class LoopConfig:
     pid_gains : tuple of float
         (Kp V/rad, Ki V/(rad s), Kd V s/rad) for ``controller = "pid"``.
     feedback_gains : tuple of float
-        (Kp V/rad, Kd V s/rad) of a feedback term added to the fuzzy inverse controller's output,
-        u = f(yr...) + Kp (yr - y) + Kd (dyr - dy) with backward-difference rates (beyond the
-        paper; (0, 0) is the paper's pure inverse feedforward). The identifier learns from the
-        voltage actually applied, so it still identifies the plant's inverse.
+        (Kp V/rad, Kd V s/rad) of a feedback term added to the inverse controllers' output
+        (``fuzzy`` and ``exact``), u = f(yr...) + Kp (yr - y) + Kd (dyr - dy) with
+        backward-difference rates (beyond the paper; (0, 0) is the paper's pure inverse
+        feedforward, the default). On the exact inverse it gives the like-for-like bound for a
+        fuzzy controller run with the same term. Measured at the default (README, honest notes):
+        kd = 1 damps the arm's ringing after a transition, a better nominal and 3 kg / 1 kg
+        tracking, but a slower convergence after 4 kg. The identifier learns from the voltage
+        actually applied, so it still identifies the plant's inverse.
     catch : CatchConfig
         The velocity brake for a runaway arm (fuzzy controller only; ``speed = 0``: off).
     detect : DetectConfig
@@ -650,6 +654,17 @@ LOOP_BLAS_THREADS = 1
 _HISTORY_CHUNK = 1000
 #: Reference rows per block when the input scaling takes their range.
 _SCALING_CHUNK = 10_000
+
+
+def _feedback(gains: tuple, yr_h: np.ndarray, y_h: np.ndarray, i: int, k: int, dt: float) -> float:
+    """The inverse controllers' feedback term Kp e + Kd de/dt on the tracking error e = yr - y at
+    history index ``i`` (sample ``k``; backward difference, 0 rate at the first sample)."""
+    kp, kd = gains
+    if not (kp or kd):
+        return 0.0
+    err = yr_h[i] - y_h[i]
+    derr = (err - (yr_h[i - 1] - y_h[i - 1])) / dt if k > 0 else 0.0
+    return kp * err + kd * derr
 
 
 def _reference_row_range(reference: ReferenceConfig, spec, dt: float, n: int, chunk: int) -> np.ndarray:
@@ -958,11 +973,7 @@ def _run_online(config: LoopConfig, rng, *, callback, stop, log, observer) -> Ru
             xq = regressor_rows(yr_h, u_h, i + lead, spec, dt)
             xqn = ident.scaling.apply(xq)
             u_cmd, out_unfired[k] = ident.best_output(xqn)
-            fb_kp, fb_kd = config.feedback_gains
-            if fb_kp or fb_kd:
-                err = yr_h[i] - y
-                derr = (err - (yr_h[i - 1] - y_h[i - 1])) / dt if k > 0 else 0.0
-                u_cmd += fb_kp * err + fb_kd * derr
+            u_cmd += _feedback(config.feedback_gains, yr_h, y_h, i, k, dt)
             catch = config.catch
             if catch.speed > 0 and k > 0 and valid_h[i] and valid_h[i - 1]:
                 prev_speed_err = speed_err
@@ -996,6 +1007,7 @@ def _run_online(config: LoopConfig, rng, *, callback, stop, log, observer) -> Ru
                 d0 = k
                 derivs = deriv_stream.next(min(chunk, n - k))
             u_cmd = _exact_inverse_voltage(arm.params, derivs[k - d0])
+            u_cmd += _feedback(config.feedback_gains, yr_h, y_h, i, k, dt)
 
         u_h[i] = u_cmd
         out_t[k] = tk

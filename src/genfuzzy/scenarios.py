@@ -89,7 +89,9 @@ IDENTIFIER_KEYS = {
     "forgetting": 0.0,
 }
 PID_KEYS = {"kp": 5.0, "ki": 20.0, "kd": 5.0}  # grid-tuned at 2 kg, see README
-FEEDBACK_KEYS = {"kp": 0.0, "kd": 0.0}
+#: The inverse controllers' feedback term (LoopConfig.feedback_gains, one source); the paper
+#: preset keeps it off (its pure inverse feedforward) whatever the default.
+FEEDBACK_KEYS = dict(zip(("kp", "kd"), LoopConfig().feedback_gains, strict=True))
 #: The catch's keys and defaults, those of genfuzzy.loop.CatchConfig (one source); the paper
 #: preset turns it off (speed 0).
 CATCH_KEYS = asdict(CatchConfig())
@@ -377,7 +379,7 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
 
     fb_data = data.get("feedback", {})
     _check_keys("feedback", fb_data, FEEDBACK_KEYS)
-    fb = {**FEEDBACK_KEYS, **fb_data}
+    fb = {**FEEDBACK_KEYS, **({"kp": 0.0, "kd": 0.0} if preset == "paper" else {}), **fb_data}
     for key, value in fb.items():
         _number(f"feedback.{key}", value, low=0, high=1e6)
 
@@ -597,7 +599,7 @@ CONTROLLER_VARIANTS = {
     "paper-preset": {"identifier": {"preset": "paper"}},
     "frozen": {"identifier": {"generations_per_sample": 0}},
     "pid": {"controller": "pid"},
-    "exact-inverse": {"controller": "exact"},
+    "exact-inverse": {"controller": "exact"},  # with genfuzzy's feedback term, if one is set
 }
 
 
@@ -606,7 +608,8 @@ def compare_scenarios(quick: bool = False, base: dict | None = None, masses=(3.0
 
     Variants: genfuzzy's default, the paper's exact configuration, the frozen identifier (no
     online learning), a PID controller tuned once at 2 kg, and the exact-model inverse (equation
-    1 with the true parameters at every sample: an upper bound for any inverse controller).
+    1 with the true parameters at every sample: an upper bound for any inverse controller; with
+    the same feedback term as genfuzzy's when ``base`` sets one, so the bound stays like for like).
     """
     out = {}
     for mass in masses:
