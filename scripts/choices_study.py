@@ -25,7 +25,7 @@ BASE = {"duration": 140.0, "disturbance": [{"time": 60.0, "mass": 4.0}]}
 #: label -> (what it tests, settings changed from the defaults)
 VARIANTS = {
     "default": ("genfuzzy's defaults", {}),
-    "no-damping": ("feedback: none (the pure inverse feedforward)", {"feedback.kd": 0.0}),
+    "damping-1": ("feedback: kd 1 V s/rad (damping of the speed error)", {"feedback.kd": 1.0}),
     "damping-3": ("feedback: kd 3 V s/rad", {"feedback.kd": 3.0}),
     "no-detector": ("change detector off", {"detect.ratio": 0.0}),
     "detect-no-rescale": ("change detector without the rescaled prior", {"detect.rescale": 0.0}),
@@ -95,7 +95,7 @@ VARIANTS = {
 #: Run order (cheap and most telling first; a stopped study resumes where it was).
 ORDER = [
     "default",
-    "no-damping",
+    "damping-1",
     "gps-1",
     "lead-1",
     "lead-2",
