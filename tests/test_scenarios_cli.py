@@ -1,7 +1,6 @@
 import json
 import subprocess
 import sys
-from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -90,22 +89,17 @@ def test_scenario_defaults_are_the_library_defaults():
     assert loop.window == lib.window and loop.warm_generations == lib.warm_generations
 
 
-def test_online_slope_ridge_default_is_the_loops_and_offline_stays_one():
-    """Online (scenario files and LoopConfig) the slopes' ridge is ONLINE_SLOPE_RIDGE; offline
-    (IdentifierConfig, `genfuzzy identify`) it is 1; a file's value and the paper preset win."""
+def test_slope_ridge_default_is_one_source():
+    """The slopes' ridge is 0.3 by default offline (IdentifierConfig), online (LoopConfig) and in
+    scenario files; a file's value wins."""
     from genfuzzy.identification import IdentifierConfig
-    from genfuzzy.loop import ONLINE_SLOPE_RIDGE, LoopConfig
+    from genfuzzy.loop import LoopConfig
     from genfuzzy.scenarios import IDENTIFIER_KEYS
 
-    assert ONLINE_SLOPE_RIDGE == 0.3
-    assert scenario_from_mapping({}).loop.identifier.slope_ridge == ONLINE_SLOPE_RIDGE
-    assert LoopConfig().identifier.slope_ridge == IDENTIFIER_KEYS["slope_ridge"] == ONLINE_SLOPE_RIDGE
-    assert IdentifierConfig().slope_ridge == 1.0
+    assert IdentifierConfig().slope_ridge == 0.3
+    assert LoopConfig().identifier.slope_ridge == IDENTIFIER_KEYS["slope_ridge"] == 0.3
+    assert scenario_from_mapping({}).loop.identifier.slope_ridge == 0.3
     assert scenario_from_mapping({"identifier": {"slope_ridge": 1.0}}).loop.identifier.slope_ridge == 1.0
-    paper = scenario_from_mapping({"identifier": {"preset": "paper"}}).loop.identifier
-    assert paper.slope_ridge == IdentifierConfig.paper().slope_ridge and paper.consequent == "constant"
-    # everything else in the online identifier is the offline default
-    assert replace(LoopConfig().identifier, slope_ridge=1.0) == IdentifierConfig()
 
 
 def test_paper_scenarios_names():

@@ -294,7 +294,10 @@ class IdentifierConfig:
         output centers (1: the same pull on every unknown). A rule's slope columns
         ``phi_L (x - c_L)`` carry far less mass than its output column ``phi_L`` (on the online
         window about 0.1-0.5 against 3-10), so with one ridge for all the slopes barely move
-        from their prior; below 1 they follow the data (README, "the slope ridge").
+        from their prior and the model cannot learn how the voltage must answer a swing of the
+        arm; below 1 they follow the data. 0.3 by default since the tenth session (1 before),
+        measured best of 0.1, 0.3 and 1 online and better than 1 offline (README, "the slope
+        ridge").
     init : {"diagonal", "data", "grid"}
         Initial rule centers. ``diagonal``: the paper's "60 equally spaced membership functions",
         rule L at the same equally spaced position on every (normalized) input. ``data``: rule L
@@ -316,7 +319,7 @@ class IdentifierConfig:
     mode: str = "hybrid"
     consequent: str = "linear"
     ridge: float = 0.1
-    slope_ridge: float = 1.0
+    slope_ridge: float = 0.3
     init: str = "data"
     init_width: float = 1.5
     center_sigma: float = 0.02

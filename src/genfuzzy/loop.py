@@ -276,14 +276,6 @@ class FaultConfig:
 SENSOR_OK, SENSOR_DROPPED, SENSOR_SPIKE, SENSOR_STUCK = 0, 1, 2, 3
 
 
-#: The online identifier's ridge on its rules' slopes, as a multiple of the ridge on their output
-#: centers (IdentifierConfig.slope_ridge, 1 offline). On the online window a rule's slope columns
-#: carry far less Gram mass than its output column, so with one ridge the slopes barely leave the
-#: prior and the model cannot learn how the voltage must answer a swing of the arm (README, "the
-#: slope ridge"); 0.3 was measured the best of 0.1, 0.3 and 1 on the recovery and final RMSE.
-ONLINE_SLOPE_RIDGE = 0.3
-
-
 @dataclass(frozen=True)
 class LoopConfig:
     """Everything an online run needs besides the random seed.
@@ -299,8 +291,6 @@ class LoopConfig:
     disturbances : tuple of Disturbance
     reference : ReferenceConfig
     identifier : IdentifierConfig
-        The online identifier; by default the offline defaults with ``slope_ridge`` =
-        :data:`ONLINE_SLOPE_RIDGE` (0.3).
     window : int
         Rows in the identifier's sliding window (W).
     generations_per_sample : int
@@ -389,9 +379,7 @@ class LoopConfig:
     plant: ArmParams = field(default_factory=ArmParams)
     disturbances: tuple = ()
     reference: ReferenceConfig = field(default_factory=ReferenceConfig)
-    identifier: IdentifierConfig = field(
-        default_factory=lambda: IdentifierConfig(slope_ridge=ONLINE_SLOPE_RIDGE)
-    )
+    identifier: IdentifierConfig = field(default_factory=IdentifierConfig)
     window: int = 400
     generations_per_sample: int = 2
     warm_generations: int = 200

@@ -70,7 +70,7 @@ IDENTIFIER_KEYS = {
     "mode": "hybrid",
     "consequent": "linear",
     "ridge": 0.1,
-    "slope_ridge": LoopConfig().identifier.slope_ridge,  # online: 0.3 (genfuzzy.loop.ONLINE_SLOPE_RIDGE)
+    "slope_ridge": IdentifierConfig().slope_ridge,  # 0.3 (one source)
     "init": "data",
     "init_width": 1.5,
     "center_sigma": 0.02,
@@ -229,8 +229,7 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
     preset = ident_data.get("preset", "default")
     if preset not in ("default", "paper"):
         raise ValueError(f"identifier.preset must be 'default' or 'paper', got {preset!r}")
-    # the online identifier: offline defaults but for the slope ridge (LoopConfig().identifier)
-    base_ident = IdentifierConfig.paper() if preset == "paper" else LoopConfig().identifier
+    base_ident = IdentifierConfig.paper() if preset == "paper" else IdentifierConfig()
     ga_data = data.get("ga", {})
     if not isinstance(ga_data, dict):
         raise ValueError("ga must be a table of settings")
