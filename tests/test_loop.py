@@ -242,9 +242,10 @@ def _catch_run(catch=None, **extra):
     return sc, run_online(sc.loop, 0)
 
 
-def _default_run(catch, mass, seed=0, duration=70.0):
-    """The default identifier, ``duration`` s, 2 -> ``mass`` kg at 30 s (None: no change)."""
-    data = {"duration": duration, "catch": catch}
+def _default_run(catch, mass, seed=0, duration=70.0, identifier=None):
+    """The default identifier (with ``identifier`` settings), ``duration`` s, 2 -> ``mass`` kg at
+    30 s (None: no change)."""
+    data = {"duration": duration, "catch": catch, "identifier": identifier or {}}
     if mass is not None:
         data["disturbance"] = [{"time": 30.0, "mass": mass}]
     return run_online(scenario_from_mapping(data, "t").loop, seed)
@@ -257,16 +258,21 @@ def _last_rms(r, samples=400):
 
 def test_catch_stops_the_runaway_arm_after_a_load_drop():
     """2 -> 0.5 kg with the default identifier: without the catch the arm spins (turns away from
-    the reference); with it the arm stops within a turn and tracks again. 90 s: with six lags
-    and lead 3 the last 20 s of a 70 s run are still re-learning (0.145 rad; seed 0, measured),
-    those of 90 s track (0.017 rad, against 0.33 without the catch)."""
+    the reference); with it the arm stops and tracks again. 90 s: with six lags and lead 3 the
+    last 20 s of a 70 s run are still re-learning (0.145 rad; seed 0, measured), those of 90 s
+    track (0.017 rad, against 0.33 without the catch). With the slopes' ridge of 1 (the default
+    until the tenth session) the arm stops within a turn; at today's 0.3 it makes one full turn
+    first (largest error 6.37 rad, 148 braked samples; seed 0, measured), the cost of slopes that
+    follow the data (README, "the slope ridge")."""
     off = _default_run({"speed": 0.0}, 0.5, duration=90.0)
     on = _default_run({}, 0.5, duration=90.0)
-    assert off.catch_samples == 0 and on.catch_samples > 0
+    stiff = _default_run({}, 0.5, duration=90.0, identifier={"slope_ridge": 1.0})
+    assert off.catch_samples == 0 and on.catch_samples > 0 and stiff.catch_samples > 0
     assert np.max(np.abs(off.theta - off.yr)) > 4 * np.pi
-    assert np.max(np.abs(on.theta - on.yr)) < 2 * np.pi
-    assert _last_rms(on) < 0.05 < _last_rms(off)
-    assert on.status == off.status == "complete"
+    assert np.max(np.abs(on.theta - on.yr)) < 3 * np.pi  # within one and a half turns
+    assert np.max(np.abs(stiff.theta - stiff.yr)) < 2 * np.pi
+    assert max(_last_rms(on), _last_rms(stiff)) < 0.05 < _last_rms(off)
+    assert on.status == off.status == stiff.status == "complete"
 
 
 @pytest.mark.parametrize("lead", [0.0, 1.0, 0.3])
@@ -338,9 +344,13 @@ def test_catch_lead_shortens_the_braking_after_a_load_drop():
     period after (2 -> 1 kg at 30 s with the default identifier; measured on seeds 0-2 with six
     lags, lead 3 and two generations per sample: 14-15 braking samples against 17-77, wrapped
     RMSE of the last 20 s 0.040-0.043 against 0.041-0.23; seed 0, tested: 15 against 39, 0.043
-    against 0.077. With four lags and lead 2: 16-18 against 29-57, 0.02-0.04 against 0.07-0.17)."""
-    plain = _default_run({"lead": 0.0, "speed": 2.0, "discount": 0.05}, 1.0)
-    lead = _default_run({"lead": 1.0, "speed": 2.0, "discount": 0.05}, 1.0)
+    against 0.077. With four lags and lead 2: 16-18 against 29-57, 0.02-0.04 against 0.07-0.17).
+    Tested with the slopes' ridge of 1 (the default until the tenth session), where it was
+    measured; at today's 0.3 the plain brake needs fewer samples here, 16 with the lead against
+    20 without (seed 0)."""
+    stiff = {"slope_ridge": 1.0}
+    plain = _default_run({"lead": 0.0, "speed": 2.0, "discount": 0.05}, 1.0, identifier=stiff)
+    lead = _default_run({"lead": 1.0, "speed": 2.0, "discount": 0.05}, 1.0, identifier=stiff)
     assert 0 < lead.catch_samples < 0.5 * plain.catch_samples
     assert _last_rms(lead) < 0.7 * _last_rms(plain)
 
@@ -469,7 +479,8 @@ def test_detector_forgets_the_window_right_after_a_load_change(monkeypatch):
         return original(self, Xn, t, rng, moved=moved, weights=weights, prior=prior)
 
     monkeypatch.setattr(Identifier, "generation", spy)
-    detect = {"ratio": 20.0, "holdoff": 6.0, "discount": 0.125}
+    # ratio 50: at 20 this short setup's model fires again at 22.7 s while it re-learns
+    detect = {"ratio": 50.0, "holdoff": 6.0, "discount": 0.125}
     sc, res = _detect_run(detect)
     assert res.status == "complete"
     assert len(res.detections) == 1 and 12.0 < res.detections[0] <= 12.5
@@ -495,9 +506,10 @@ def test_detector_on_by_default_off_in_the_paper_preset_and_silent_while_trackin
     assert default == DetectConfig()  # the library's default is the scenario file's
     assert scenario_from_mapping({"identifier": {"preset": "paper"}}).loop.detect.ratio == 0.0
     _, off = _catch_run(detect={"ratio": 0.0})
-    # a quarter of the default ratio, after a 2 s hold-off (with six lags this short setup's
-    # model fires at ratio 20-50 at 4.25 s, still learning; four lags did not at 20)
-    _, on = _catch_run(detect={"ratio": 100.0, "holdoff": 2.0})
+    # the default ratio after a 2 s hold-off instead of 30 (this short setup's model, still
+    # learning, fires at 4.25 s at ratios 20-50 with six lags and up to 200 with the slopes'
+    # ridge of 0.3; four lags did not at 20)
+    _, on = _catch_run(detect={"ratio": 400.0, "holdoff": 2.0})
     _, by_default = _catch_run()
     assert off.detections == on.detections == by_default.detections == ()
     for name in ("theta", "u", "best_cost"):
@@ -606,7 +618,7 @@ def test_detector_rescales_the_prior_by_the_least_squares_gain(monkeypatch):
         return original(self, Xn, t, rng, moved=moved, weights=weights, prior=prior)
 
     monkeypatch.setattr(Identifier, "generation", spy)
-    detect = {"ratio": 20.0, "holdoff": 6.0, "discount": 0.125, "rescale": 2.0}
+    detect = {"ratio": 50.0, "holdoff": 6.0, "discount": 0.125, "rescale": 2.0}
     sc, res = _detect_run(detect)
     assert len(res.detections) == 1
     dt = sc.loop.dt
