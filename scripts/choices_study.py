@@ -25,6 +25,10 @@ BASE = {"duration": 140.0, "disturbance": [{"time": 60.0, "mass": 4.0}]}
 #: label -> (what it tests, settings changed from the defaults)
 VARIANTS = {
     "default": ("genfuzzy's defaults", {}),
+    "slope-ridge-1": (
+        "ridge on the first-order slopes: 1 (the default before the tenth session)",
+        {"identifier.slope_ridge": 1.0},
+    ),
     "damping-1": ("feedback: kd 1 V s/rad (damping of the speed error)", {"feedback.kd": 1.0}),
     "damping-3": ("feedback: kd 3 V s/rad", {"feedback.kd": 3.0}),
     "no-detector": ("change detector off", {"detect.ratio": 0.0}),
@@ -95,6 +99,7 @@ VARIANTS = {
 #: Run order (cheap and most telling first; a stopped study resumes where it was).
 ORDER = [
     "default",
+    "slope-ridge-1",
     "damping-1",
     "gps-1",
     "lead-1",

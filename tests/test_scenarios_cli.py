@@ -278,3 +278,44 @@ def test_suite_end_to_end(tmp_path):
     assert set(summary["cases"]) == {"mass-5kg", "noise-0.005"} and summary["complete"] is True
     report = (out / "report.md").read_text()
     assert "| mass-5kg |" in report and "| noise-0.005 |" in report
+    # The bound of each case: the exact-model inverse through the same scenario, equal to the bit
+    # to that scenario run on its own (the oracle), and in the case's table row.
+    from genfuzzy.experiments import run_scenario
+    from genfuzzy.scenarios import suite_scenarios
+
+    assert set(summary["exact_inverse"]) == {"mass-5kg@exact-inverse", "noise-0.005@exact-inverse"}
+    alone = suite_scenarios(quick=True, base={"controller": "exact"}, cases=["mass-5kg"])["mass-5kg"]
+    _, direct = run_scenario(alone, None, figures=False, stream=False)
+    bound = summary["cases"]["mass-5kg"]["exact_inverse"]
+    assert bound["rmse_final"] == direct["rmse_final"] and bound["status"] == "complete"
+    assert bound["recovery_time_s"] == direct["recovery_time_s"]
+    assert summary["exact_inverse"]["mass-5kg@exact-inverse"]["settings"]["controller"] == "exact"
+    row = next(line for line in report.splitlines() if line.startswith("| mass-5kg |"))
+    assert f"| {direct['rmse_final']:.3g}, " in row
+    assert summary["scenarios"]["mass-5kg@seed0"]["settings"]["controller"] == "fuzzy"
+
+
+@pytest.mark.slow
+def test_suite_of_a_baseline_runs_no_bounds(tmp_path):
+    out = tmp_path / "suite"
+    args = ("suite", "--quick", "--seeds", "0:1", "--cases", "friction-half", "--workers", "1")
+    p = _cli(*args, "--set", "controller=exact", "--out", str(out))
+    assert p.returncode == 0, p.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["exact_inverse"] == {} and summary["complete"] is True
+    assert "friction-half@seed0" in summary["scenarios"]
+
+
+def test_settings_record_what_changes_the_run():
+    """A run's recorded settings hold the feedback term, the PID gains and injected faults (a run
+    with feedback kd = 1 used to record the same settings as one without)."""
+    from genfuzzy.experiments import settings_dict
+
+    base = settings_dict(scenario_from_mapping({}))
+    assert base["feedback"] == {"kp": 0.0, "kd": 0.0} and "pid" not in base and "faults" not in base
+    damped = settings_dict(scenario_from_mapping(apply_overrides({}, ["feedback.kd=1"])))
+    assert damped["feedback"] == {"kp": 0.0, "kd": 1.0} and damped != base
+    pid = settings_dict(scenario_from_mapping({"controller": "pid", "pid": {"kp": 7.0}}))
+    assert pid["pid"] == {"kp": 7.0, "ki": 20.0, "kd": 5.0}
+    faulty = settings_dict(scenario_from_mapping({"faults": {"dropout_rate": 0.1}}))
+    assert faulty["faults"]["dropout_rate"] == 0.1

@@ -218,15 +218,17 @@ def _cmd_identify(args) -> int:
 
 
 # ----------------------------------------------------------------------------------- run, paper
-def _run_scenarios(scenarios, out, workers: int, stop, data: dict, views: bool = False) -> None:
+def _run_scenarios(
+    scenarios, out, workers: int, stop, data: dict, views: bool = False, into: str = "scenarios"
+) -> None:
     """Run scenarios (writing their files to ``out``) in order or on a process pool; record each
-    summary in ``data["scenarios"]`` and rewrite ``summary.json`` as each finishes. On a signal,
+    summary in ``data[into]`` and rewrite ``summary.json`` as each finishes. On a signal,
     queued runs are cancelled and running ones interrupted (their partial results are kept).
     ``views``: also the rule and firing views of each run (see ``genfuzzy.views``)."""
     from .experiments import run_scenario, write_json
 
     def record(name, summary):
-        data["scenarios"][name] = summary
+        data[into][name] = summary
         write_json(out / "summary.json", data)
         print(f"  {name}: rmse_final {summary['rmse_final']}", flush=True)
 
@@ -485,17 +487,36 @@ def _cmd_suite(args) -> int:
         for name, sc in scenarios.items()
         for seed in seeds
     ]
-    data = {"complete": False, "seeds": seeds, "scenarios": {}, "cases": {}}
-    print(f"{len(tasks)} runs on {args.workers} worker(s) ...", flush=True)
-    _run_scenarios([sc for _, sc in tasks], out, args.workers, stop, data)
+    # The bound of each case: the exact-model inverse (true parameters, the same feedback term)
+    # through the same scenario; it is deterministic and uses no measurement, so one run per case.
+    bounds = []
+    if all(sc.loop.controller == "fuzzy" for sc in scenarios.values()):
+        exact = suite_scenarios(
+            quick=args.quick, base=apply_overrides({}, [*args.set, "controller=exact"]), cases=cases
+        )
+        bounds = [
+            dataclasses.replace(sc, name=f"{name}@exact-inverse", seed=seeds[0]) for name, sc in exact.items()
+        ]
+    data = {"complete": False, "seeds": seeds, "scenarios": {}, "cases": {}, "exact_inverse": {}}
+    print(
+        f"{len(tasks)} runs and {len(bounds)} exact-inverse bounds on {args.workers} worker(s) ...",
+        flush=True,
+    )
+    _run_scenarios(bounds, out, args.workers, stop, data, into="exact_inverse")
+    if not stop():
+        _run_scenarios([sc for _, sc in tasks], out, args.workers, stop, data)
     lines = [
         "# genfuzzy suite: how far the controller generalizes",
         "",
         f"Seeds {seeds}. Target: recovery within 3 reference periods to a final RMSE of at most "
-        "0.05 rad with noise, 0.03 rad without. Every case is listed, passing or not.",
+        "0.05 rad with noise, 0.03 rad without. Every case is listed, passing or not. The "
+        "exact-model inverse (equation (1) with the true parameters, a pure feedforward: the bound "
+        "of the comparison) is run once per case through the same scenario, measured by the same "
+        "metrics; it is not judged.",
         "",
-        "| case | RMSE final median / worst | recovery (s) median / worst | seeds passing | why not |",
-        "|---|---|---|---|---|",
+        "| case | RMSE final median / worst | recovery (s) median / worst | seeds passing | "
+        "exact-model inverse: final, recovery (s) | why not |",
+        "|---|---|---|---|---|---|",
     ]
     final = seed_statistics(data["scenarios"], "rmse_final")
     rec = seed_statistics(data["scenarios"], "recovery_time_s")
@@ -515,20 +536,32 @@ def _cmd_suite(args) -> int:
             "recovery_time_s": rec.get(name),
         }
         f, r = final.get(name, {}), rec.get(name, {})
+        bound = data["exact_inverse"].get(f"{name}@exact-inverse")
+        if bound is not None:
+            data["cases"][name]["exact_inverse"] = {
+                "rmse_final": bound.get("rmse_final"),
+                "recovery_time_s": bound.get("recovery_time_s"),
+                "status": bound.get("status"),
+            }
 
         def fmt(v):
             return "never" if v is None else f"{v:.3g}"
 
+        exact_cell = (
+            "-" if bound is None else f"{fmt(bound.get('rmse_final'))}, {fmt(bound.get('recovery_time_s'))}"
+        )
         lines.append(
             f"| {name} | {fmt(f.get('median'))} / {fmt(f.get('worst'))} | {fmt(r.get('median'))} / "
-            f"{fmt(r.get('worst'))} | {passing} of {len(verdicts)} | {why or '-'} |"
+            f"{fmt(r.get('worst'))} | {passing} of {len(verdicts)} | {exact_cell} | {why or '-'} |"
         )
     lines += ["", "## Every run", "", metrics_table(data["scenarios"]), ""]
     for key, _ in tasks:
         if (out / f"{key}.png").exists():
             lines.append(f"![{key}]({key}.png)")
     data["seconds"] = time.perf_counter() - started
-    data["complete"] = len(data["scenarios"]) == len(tasks) and not stop()
+    data["complete"] = (
+        len(data["scenarios"]) == len(tasks) and len(data["exact_inverse"]) == len(bounds) and not stop()
+    )
     write_json(out / "summary.json", data)
     (out / "report.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines[6 : 6 + len(scenarios)]))

@@ -119,6 +119,8 @@ def settings_dict(scenario: Scenario) -> dict:
                 "ridge_target": loop.ridge_target,
                 "prior_time_constant": loop.prior_time_constant,
                 "forgetting": loop.forgetting,
+                "anchor_rows": loop.anchor_rows,
+                "anchor_weight": loop.anchor_weight,
             },
             "ga": asdict(ident.ga),
             "noise_std": loop.noise_std,
@@ -126,6 +128,13 @@ def settings_dict(scenario: Scenario) -> dict:
             "measurement_filter_order": loop.measurement_filter_order,
             "voltage_limit": loop.voltage_limit,
             "controller": loop.controller,
+            "feedback": dict(zip(("kp", "kd"), loop.feedback_gains, strict=True)),
+            **(
+                {"pid": dict(zip(("kp", "ki", "kd"), loop.pid_gains, strict=True))}
+                if loop.controller == "pid"
+                else {}
+            ),
+            **({"faults": asdict(loop.faults)} if loop.faults.active else {}),
             "catch": asdict(loop.catch),
             "detect": asdict(loop.detect),
         }
