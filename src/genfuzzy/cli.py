@@ -488,7 +488,8 @@ def _cmd_suite(args) -> int:
         for seed in seeds
     ]
     # The bound of each case: the exact-model inverse (true parameters, the same feedback term)
-    # through the same scenario; it is deterministic and uses no measurement, so one run per case.
+    # through the same scenario, once per case at the first seed: with the default's zero feedback
+    # it reads no measurement, so that run is the bound of every seed.
     bounds = []
     if all(sc.loop.controller == "fuzzy" for sc in scenarios.values()):
         exact = suite_scenarios(
