@@ -1,8 +1,10 @@
+import math
+
 import numpy as np
 import pytest
 
 from genfuzzy.experiments import pose_output, summarize_run
-from genfuzzy.loop import DetectConfig, RunResult, run_online
+from genfuzzy.loop import DetectConfig, LoopConfig, RunResult, run_online
 from genfuzzy.scenarios import scenario_from_mapping
 
 TINY = {
@@ -450,6 +452,58 @@ def test_paper_preset_has_no_catch():
     assert scenario_from_mapping({}).loop.catch.speed == 1.0
 
 
+# ------------------------------------------------------------------ the controller's mean over bests
+def test_controller_average_is_the_mean_of_the_last_best_chromosomes(monkeypatch):
+    """With ``controller_average = 3`` the voltage of every learning sample is the mean of the
+    outputs, at that sample's query, of the best chromosomes of the last 3 samples (recomputed
+    here one chromosome at a time with the public evaluator); 1 is the paper's copy of the best,
+    bit-identical to the run without the setting."""
+    from genfuzzy.identification import Identifier
+    from genfuzzy.tsk import evaluate_linear
+
+    calls = []  # (query, best genes) of every best_output call
+    original = Identifier.best_output
+
+    def spy(self, xn):
+        calls.append((np.array(xn, dtype=float), self.state.best_genes.copy(), self.config))
+        return original(self, xn)
+
+    monkeypatch.setattr(Identifier, "best_output", spy)
+    _, mean3 = _catch_run(catch={"speed": 0.0}, controller_average=3)
+    n = mean3.u.size
+    first = 2 * n - len(calls)  # samples before the first row make one call, the others two
+    control = calls[:first] + calls[first + 1 :: 2]  # the control's call is a sample's last
+    assert len(control) == n and first > 3
+    learned = np.isfinite(mean3.best_cost)  # the samples that ran generations
+    checked = 0
+    for k in range(first + 2, n):
+        if not learned[k - 2 : k + 1].all():
+            continue
+        xn = control[k][0]
+        outs = []
+        for _, genes, cfg in control[k - 2 : k + 1]:
+            c, w, y, a = cfg.decode(genes)
+            outs.append(evaluate_linear(c[None], w[None], y[None], a[None], xn[None])[0, 0])
+        np.testing.assert_allclose(mean3.u[k], sum(outs) / 3, rtol=1e-12, atol=1e-12)
+        checked += 1
+    assert checked > 100
+    calls.clear()
+    monkeypatch.setattr(Identifier, "best_output", original)
+    _, one = _catch_run(catch={"speed": 0.0}, controller_average=1)
+    _, plain = _catch_run(catch={"speed": 0.0})
+    for name in ("theta", "u", "best_cost"):
+        assert np.array_equal(getattr(one, name), getattr(plain, name), equal_nan=True)
+    assert not np.array_equal(one.u, mean3.u)
+
+
+@pytest.mark.parametrize("bad", [0, 1001, 2.5, True])
+def test_controller_average_is_checked(bad):
+    with pytest.raises(ValueError, match="controller_average"):
+        scenario_from_mapping({"controller_average": bad})
+    with pytest.raises(ValueError, match="controller_average"):
+        LoopConfig(controller_average=bad)
+
+
 # ------------------------------------------------------------------------------ the change detector
 def _detect_run(detect, **extra):
     """2 -> 4 kg at 12 s in the catch tests' short setup, the catch off, with these detector settings."""
@@ -590,6 +644,55 @@ def test_detector_filter_scale_applies_only_under_the_measurement_filter():
     for name in ("theta", "u", "best_cost"):
         assert np.array_equal(getattr(scaled, name), getattr(product, name), equal_nan=True)
         assert np.array_equal(getattr(plain_scaled, name), getattr(plain, name), equal_nan=True)
+
+
+def test_detector_burst_runs_more_generations_only_after_a_detection(monkeypatch):
+    """With ``burst`` the samples from a detection to ``burst`` s after it run
+    ``burst_generations`` GA generations each (counted here by the first generation of each
+    sample, the one with ``moved``), every other sample the loop's ``generations_per_sample``;
+    before the detection the run is bit-identical to the one without the burst."""
+    from genfuzzy.identification import Identifier
+
+    per_sample = []
+    original = Identifier.generation
+
+    def spy(self, Xn, t, rng, *, moved, weights=None, prior=None):
+        if moved:
+            per_sample.append(0)
+        if per_sample:  # the warm start's generations (before the loop) move nothing
+            per_sample[-1] += 1
+        return original(self, Xn, t, rng, moved=moved, weights=weights, prior=prior)
+
+    monkeypatch.setattr(Identifier, "generation", spy)
+    detect = {"ratio": 50.0, "holdoff": 6.0, "discount": 0.125}
+    sc, plain = _detect_run(detect)
+    counts_plain, per_sample[:] = list(per_sample), []
+    sc, burst = _detect_run({**detect, "burst": 2.0, "burst_generations": 3})
+    counts = np.array(per_sample)
+    assert sc.loop.generations_per_sample == 1 and len(burst.detections) >= 1
+    dt = sc.loop.dt
+    k_det = int(round(burst.detections[0] / dt))
+    first = int(np.flatnonzero(np.isfinite(burst.best_cost))[0])  # the first sample that learns
+    j0 = k_det - first
+    steps = int(round(2.0 / dt))
+    assert np.all(counts[:j0] == 1)
+    assert np.all(counts[j0 : j0 + steps + 1] == 3)
+    if len(burst.detections) == 1:
+        assert np.all(counts[j0 + steps + 1 :] == 1)
+    assert set(counts_plain) == {1} and plain.detections[0] == burst.detections[0]
+    for name in ("theta", "u", "best_cost"):
+        a, b = getattr(plain, name), getattr(burst, name)
+        assert np.array_equal(a[:k_det], b[:k_det], equal_nan=True)  # the detecting sample bursts
+        assert not np.array_equal(a, b, equal_nan=True)  # the burst acted
+
+
+def test_detector_burst_settings_are_checked():
+    for bad in ({"burst": -1.0}, {"burst": math.inf}, {"burst_generations": 0}, {"burst_generations": 2.5}):
+        with pytest.raises(ValueError, match="detect.burst"):
+            scenario_from_mapping({"detect": bad})
+        with pytest.raises(ValueError, match="detect.burst"):
+            DetectConfig(**bad)
+    assert DetectConfig().burst == scenario_from_mapping({}).loop.detect.burst
 
 
 def test_detector_rescales_the_prior_by_the_least_squares_gain(monkeypatch):

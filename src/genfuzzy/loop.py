@@ -214,6 +214,12 @@ class DetectConfig:
     mostly scales the arm's inverse (gravity and inertia grow with the mass), so the rules the
     new rows do not reach start near the new plant instead of the old one; afterwards the slow
     average of the prior goes on from there.
+
+    With ``burst`` > 0 (s) the identifier runs ``burst_generations`` GA generations per sample
+    (instead of the loop's ``generations_per_sample``) for ``burst`` s after every detection:
+    the new plant's model converges sooner where the compute is needed, and a run without a
+    change is bit-identical to one without the burst (the sample time bounds the generations:
+    see the README's speed section for what one sample of each costs).
     """
 
     ratio: float = 400.0
@@ -225,6 +231,8 @@ class DetectConfig:
     discount: float = 0.03
     rescale: float = 10.0
     filter_scale: float = 0.05
+    burst: float = 0.0
+    burst_generations: int = 4
 
     def __post_init__(self):
         for name, low, high, low_open in (
@@ -236,6 +244,7 @@ class DetectConfig:
             ("memory", 0.0, 1e4, False),
             ("discount", 0.0, 1.0, False),
             ("rescale", 0.0, 1e6, False),
+            ("burst", 0.0, 1e6, False),
         ):
             v = getattr(self, name)
             ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
@@ -248,6 +257,9 @@ class DetectConfig:
             or not 1 <= self.confirm <= 1000
         ):
             raise ValueError(f"detect.confirm must be an integer in [1, 1000], got {self.confirm!r}")
+        g = self.burst_generations
+        if isinstance(g, bool) or not isinstance(g, int) or not 1 <= g <= 1000:
+            raise ValueError(f"detect.burst_generations must be an integer in [1, 1000], got {g!r}")
 
 
 @dataclass(frozen=True)
@@ -340,6 +352,15 @@ class LoopConfig:
         ``fuzzy``: the genetic-fuzzy inverse controller (the paper). ``pid``: a PID baseline
         (gains ``pid_gains``). ``exact``: the exact-model inverse, equation (1) with the true
         parameters and the reference model's exact derivatives (an upper bound).
+    controller_average : int
+        ``fuzzy`` controller: its voltage is the mean of the outputs, at the sample's query, of
+        the identifier's best chromosomes of the last ``controller_average`` samples (1: the
+        best of this sample, the paper's copy). Why: with a noisy sensor the population's costs
+        on the window differ by noise, the best chromosome changes at almost every sample
+        (measured at 0.005 rad: its antecedents changed in 94-99% of the samples, the voltage
+        by 0.3 V each time against 0.003-0.008 V when it stayed), and that switching noise on
+        a plateau sets the lightly damped arm ringing. The mean over the last bests averages it
+        out at a lag of half the span.
     pid_gains : tuple of float
         (Kp V/rad, Ki V/(rad s), Kd V s/rad) for ``controller = "pid"``.
     feedback_gains : tuple of float
@@ -395,6 +416,7 @@ class LoopConfig:
     measurement_filter_order: int = 3
     voltage_limit: float | None = None
     controller: str = "fuzzy"
+    controller_average: int = 1
     pid_gains: tuple = (5.0, 20.0, 5.0)
     feedback_gains: tuple = (0.0, 0.0)
     catch: CatchConfig = field(default_factory=CatchConfig)
@@ -404,6 +426,11 @@ class LoopConfig:
     sensor_max_jump: float = 1.0
     stuck_samples: int = 20
     max_invalid_samples: int = 100
+
+    def __post_init__(self):
+        m = self.controller_average
+        if isinstance(m, bool) or not isinstance(m, int) or not 1 <= m <= 1000:
+            raise ValueError(f"controller_average must be an integer in [1, 1000], got {m!r}")
 
     @property
     def n_samples(self) -> int:
@@ -852,6 +879,9 @@ def _run_online(config: LoopConfig, rng, *, callback, stop, log, observer) -> Ru
     rescale_base = None  # the prior held at the last detection, while the rescale lasts
     rescale_rows = 0  # rows pushed since that detection
     rescale_end = -1  # last sample of the rescale
+    burst_end = -1  # last sample of the burst of generations after a detection
+    # the best chromosomes of the last controller_average samples (the controller's mean)
+    recent_best = deque(maxlen=config.controller_average) if config.controller_average > 1 else None
     loop_start = time.perf_counter()
     timer = SampleTimes(dt)
     tick = loop_start
@@ -935,6 +965,8 @@ def _run_online(config: LoopConfig, rng, *, callback, stop, log, observer) -> Ru
                             if detect.rescale > 0 and prior is not None:
                                 rescale_base, rescale_rows = prior, 0
                                 rescale_end = k + int(round(detect.rescale / dt))
+                            if detect.burst > 0:
+                                burst_end = k + int(round(detect.burst / dt))
                             det_run = 0
                             det_rest = int(round(detect.holdoff / dt))
                     else:
@@ -958,7 +990,8 @@ def _run_online(config: LoopConfig, rng, *, callback, stop, log, observer) -> Ru
                     aw = np.full(anchor[1].size, config.anchor_weight)
                     weights = np.concatenate([np.ones(tw.size - aw.size) if weights is None else weights, aw])
                 if Xw.shape[0] >= min(config.window, 4 * spec.n_inputs):
-                    for g in range(config.generations_per_sample):
+                    gens = detect.burst_generations if k <= burst_end else config.generations_per_sample
+                    for g in range(gens):
                         ident.generation(Xw, tw, ga_rng, moved=(g == 0), weights=weights, prior=prior)
                     if observer is not None:
                         system = ident.best_system()
@@ -970,9 +1003,13 @@ def _run_online(config: LoopConfig, rng, *, callback, stop, log, observer) -> Ru
                             None if ab is None else prior[1] + gain * (ab - prior[1]),
                         )
                 out_cost[k] = ident.state.best_cost
+                if recent_best is not None:
+                    recent_best.append(ident.state.best_genes.copy())
             xq = regressor_rows(yr_h, u_h, i + lead, spec, dt)
             xqn = ident.scaling.apply(xq)
             u_cmd, out_unfired[k] = ident.best_output(xqn)
+            if recent_best is not None and len(recent_best) > 1:
+                u_cmd = ident.mean_output(np.stack(recent_best), xqn)
             u_cmd += _feedback(config.feedback_gains, yr_h, y_h, i, k, dt)
             catch = config.catch
             if catch.speed > 0 and k > 0 and valid_h[i] and valid_h[i - 1]:

@@ -38,6 +38,7 @@ TOP_LEVEL_KEYS = {
     "measurement_filter_order": 3,
     "voltage_limit": None,
     "controller": "fuzzy",
+    "controller_average": 1,
     "angle_bound": 1e4,
     "name": None,
     "sensor_max_jump": 1.0,
@@ -199,6 +200,9 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
     controller = top["controller"]
     if controller not in CONTROLLERS:
         raise ValueError(f"controller must be one of {CONTROLLERS}, got {controller!r}")
+    controller_average = _number(
+        "controller_average", top["controller_average"], low=1, high=1000, integer=True
+    )
     if top["name"] is not None:
         if not isinstance(top["name"], str) or not top["name"].strip():
             raise ValueError(f"name must be a non-empty string, got {top['name']!r}")
@@ -415,6 +419,10 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
         filter_scale=float(
             _number("detect.filter_scale", det["filter_scale"], low=0, low_open=True, high=1e3)
         ),
+        burst=float(_number("detect.burst", det["burst"], low=0, high=1e6)),
+        burst_generations=int(
+            _number("detect.burst_generations", det["burst_generations"], low=1, high=1000, integer=True)
+        ),
     )
 
     dist_list = data.get("disturbance", [])
@@ -486,6 +494,7 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
         measurement_filter_order=int(mfilter_order),
         voltage_limit=None if vlim is None else float(vlim),
         controller=controller,
+        controller_average=int(controller_average),
         pid_gains=(float(pid["kp"]), float(pid["ki"]), float(pid["kd"])),
         feedback_gains=(float(fb["kp"]), float(fb["kd"])),
         catch=catch,
