@@ -646,11 +646,12 @@ def test_detector_filter_scale_applies_only_under_the_measurement_filter():
         assert np.array_equal(getattr(plain_scaled, name), getattr(plain, name), equal_nan=True)
 
 
-def test_detector_burst_runs_more_generations_only_after_a_detection(monkeypatch):
-    """With ``burst`` the samples from a detection to ``burst`` s after it run
-    ``burst_generations`` GA generations each (counted here by the first generation of each
+@pytest.mark.parametrize("delay", [0.0, 1.0])
+def test_detector_burst_runs_more_generations_only_after_a_detection(monkeypatch, delay):
+    """With ``burst`` the samples from ``burst_delay`` s after a detection to ``burst`` s later
+    run ``burst_generations`` GA generations each (counted here by the first generation of each
     sample, the one with ``moved``), every other sample the loop's ``generations_per_sample``;
-    before the detection the run is bit-identical to the one without the burst."""
+    up to the burst's first sample the run is bit-identical to the one without the burst."""
     from genfuzzy.identification import Identifier
 
     per_sample = []
@@ -667,13 +668,14 @@ def test_detector_burst_runs_more_generations_only_after_a_detection(monkeypatch
     detect = {"ratio": 50.0, "holdoff": 6.0, "discount": 0.125}
     sc, plain = _detect_run(detect)
     counts_plain, per_sample[:] = list(per_sample), []
-    sc, burst = _detect_run({**detect, "burst": 2.0, "burst_generations": 3})
+    sc, burst = _detect_run({**detect, "burst": 2.0, "burst_generations": 3, "burst_delay": delay})
     counts = np.array(per_sample)
     assert sc.loop.generations_per_sample == 1 and len(burst.detections) >= 1
     dt = sc.loop.dt
     k_det = int(round(burst.detections[0] / dt))
+    k_start = k_det + int(round(delay / dt))  # the burst's first sample
     first = int(np.flatnonzero(np.isfinite(burst.best_cost))[0])  # the first sample that learns
-    j0 = k_det - first
+    j0 = k_start - first
     steps = int(round(2.0 / dt))
     assert np.all(counts[:j0] == 1)
     assert np.all(counts[j0 : j0 + steps + 1] == 3)
@@ -682,12 +684,18 @@ def test_detector_burst_runs_more_generations_only_after_a_detection(monkeypatch
     assert set(counts_plain) == {1} and plain.detections[0] == burst.detections[0]
     for name in ("theta", "u", "best_cost"):
         a, b = getattr(plain, name), getattr(burst, name)
-        assert np.array_equal(a[:k_det], b[:k_det], equal_nan=True)  # the detecting sample bursts
+        assert np.array_equal(a[:k_start], b[:k_start], equal_nan=True)  # the burst's first sample differs
         assert not np.array_equal(a, b, equal_nan=True)  # the burst acted
 
 
 def test_detector_burst_settings_are_checked():
-    for bad in ({"burst": -1.0}, {"burst": math.inf}, {"burst_generations": 0}, {"burst_generations": 2.5}):
+    for bad in (
+        {"burst": -1.0},
+        {"burst": math.inf},
+        {"burst_delay": -0.5},
+        {"burst_generations": 0},
+        {"burst_generations": 2.5},
+    ):
         with pytest.raises(ValueError, match="detect.burst"):
             scenario_from_mapping({"detect": bad})
         with pytest.raises(ValueError, match="detect.burst"):

@@ -126,6 +126,7 @@ def settings_dict(scenario: Scenario) -> dict:
             "noise_std": loop.noise_std,
             "measurement_filter": loop.measurement_filter,
             "measurement_filter_order": loop.measurement_filter_order,
+            "controller_average": loop.controller_average,
             "voltage_limit": loop.voltage_limit,
             "controller": loop.controller,
             "feedback": dict(zip(("kp", "kd"), loop.feedback_gains, strict=True)),

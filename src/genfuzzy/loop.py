@@ -216,10 +216,12 @@ class DetectConfig:
     average of the prior goes on from there.
 
     With ``burst`` > 0 (s) the identifier runs ``burst_generations`` GA generations per sample
-    (instead of the loop's ``generations_per_sample``) for ``burst`` s after every detection:
-    the new plant's model converges sooner where the compute is needed, and a run without a
-    change is bit-identical to one without the burst (the sample time bounds the generations:
-    see the README's speed section for what one sample of each costs).
+    (instead of the loop's ``generations_per_sample``) from ``burst_delay`` s after every
+    detection for ``burst`` s: the new plant's model converges sooner where the compute is
+    needed, and a run without a change is bit-identical to one without the burst. The delay
+    keeps the extra selection pressure off the first seconds, when the window holds few of the
+    new plant's rows (measured: four generations from the detection on made the period after a
+    5 kg change worse in 2 of 10 seeds).
     """
 
     ratio: float = 400.0
@@ -233,6 +235,7 @@ class DetectConfig:
     filter_scale: float = 0.05
     burst: float = 0.0
     burst_generations: int = 4
+    burst_delay: float = 0.0
 
     def __post_init__(self):
         for name, low, high, low_open in (
@@ -245,6 +248,7 @@ class DetectConfig:
             ("discount", 0.0, 1.0, False),
             ("rescale", 0.0, 1e6, False),
             ("burst", 0.0, 1e6, False),
+            ("burst_delay", 0.0, 1e6, False),
         ):
             v = getattr(self, name)
             ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
@@ -879,7 +883,7 @@ def _run_online(config: LoopConfig, rng, *, callback, stop, log, observer) -> Ru
     rescale_base = None  # the prior held at the last detection, while the rescale lasts
     rescale_rows = 0  # rows pushed since that detection
     rescale_end = -1  # last sample of the rescale
-    burst_end = -1  # last sample of the burst of generations after a detection
+    burst_start, burst_end = 0, -1  # first and last samples of the burst after a detection
     # the best chromosomes of the last controller_average samples (the controller's mean)
     recent_best = deque(maxlen=config.controller_average) if config.controller_average > 1 else None
     loop_start = time.perf_counter()
@@ -966,7 +970,8 @@ def _run_online(config: LoopConfig, rng, *, callback, stop, log, observer) -> Ru
                                 rescale_base, rescale_rows = prior, 0
                                 rescale_end = k + int(round(detect.rescale / dt))
                             if detect.burst > 0:
-                                burst_end = k + int(round(detect.burst / dt))
+                                burst_start = k + int(round(detect.burst_delay / dt))
+                                burst_end = burst_start + int(round(detect.burst / dt))
                             det_run = 0
                             det_rest = int(round(detect.holdoff / dt))
                     else:
@@ -990,7 +995,11 @@ def _run_online(config: LoopConfig, rng, *, callback, stop, log, observer) -> Ru
                     aw = np.full(anchor[1].size, config.anchor_weight)
                     weights = np.concatenate([np.ones(tw.size - aw.size) if weights is None else weights, aw])
                 if Xw.shape[0] >= min(config.window, 4 * spec.n_inputs):
-                    gens = detect.burst_generations if k <= burst_end else config.generations_per_sample
+                    gens = (
+                        detect.burst_generations
+                        if burst_start <= k <= burst_end
+                        else config.generations_per_sample
+                    )
                     for g in range(gens):
                         ident.generation(Xw, tw, ga_rng, moved=(g == 0), weights=weights, prior=prior)
                     if observer is not None:

@@ -420,6 +420,7 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
             _number("detect.filter_scale", det["filter_scale"], low=0, low_open=True, high=1e3)
         ),
         burst=float(_number("detect.burst", det["burst"], low=0, high=1e6)),
+        burst_delay=float(_number("detect.burst_delay", det["burst_delay"], low=0, high=1e6)),
         burst_generations=int(
             _number("detect.burst_generations", det["burst_generations"], low=1, high=1000, integer=True)
         ),
