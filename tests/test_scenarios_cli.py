@@ -253,6 +253,15 @@ def test_a_late_recovery_names_the_periods_above_the_threshold():
     # The third period itself (100-120 s) above the threshold is named too.
     rows[5] = [100.0, 0.021]
     assert "100-120 s at 0.021, 120-140 s at 0.025 rad" in suite_verdict("mass-5kg", summary, sc)[1]
+    # With the bound's summary each late period also gives the bound's RMSE over it (a bound
+    # without that period, here 120-140 s, leaves it bare); the verdict itself is unchanged.
+    bound = {"period_rmse": [[60.0, 0.3], [80.0, 0.08], [100.0, 0.026], [140.0, 0.001]]}
+    passed_b, why_b = suite_verdict("mass-5kg", summary, sc, bound=bound)
+    assert not passed_b
+    assert why_b == (
+        "recovery 100 s > 3 periods (60 s): 100-120 s at 0.021 (exact inverse 0.026), "
+        "120-140 s at 0.025 rad > 2 x nominal 0.02"
+    )
     # Without the period RMSEs the reason is the bare recovery time.
     del summary["period_rmse"]
     assert suite_verdict("mass-5kg", summary, sc)[1] == "recovery 100 s > 3 periods (60 s)"

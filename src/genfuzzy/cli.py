@@ -522,8 +522,9 @@ def _cmd_suite(args) -> int:
     final = seed_statistics(data["scenarios"], "rmse_final")
     rec = seed_statistics(data["scenarios"], "recovery_time_s")
     for name, sc in scenarios.items():
+        bound = data["exact_inverse"].get(f"{name}@exact-inverse")
         verdicts = [
-            (s, *suite_verdict(name, data["scenarios"][f"{name}@seed{s}"], sc))
+            (s, *suite_verdict(name, data["scenarios"][f"{name}@seed{s}"], sc, bound=bound))
             for s in seeds
             if f"{name}@seed{s}" in data["scenarios"]
         ]
@@ -537,7 +538,6 @@ def _cmd_suite(args) -> int:
             "recovery_time_s": rec.get(name),
         }
         f, r = final.get(name, {}), rec.get(name, {})
-        bound = data["exact_inverse"].get(f"{name}@exact-inverse")
         if bound is not None:
             data["cases"][name]["exact_inverse"] = {
                 "rmse_final": bound.get("rmse_final"),

@@ -217,11 +217,15 @@ class DetectConfig:
 
     With ``burst`` > 0 (s) the identifier runs ``burst_generations`` GA generations per sample
     (instead of the loop's ``generations_per_sample``) from ``burst_delay`` s after every
-    detection for ``burst`` s: the new plant's model converges sooner where the compute is
-    needed, and a run without a change is bit-identical to one without the burst. The delay
-    keeps the extra selection pressure off the first seconds, when the window holds few of the
-    new plant's rows (measured: four generations from the detection on made the period after a
-    5 kg change worse in 2 of 10 seeds).
+    detection for ``burst`` s, spending compute where the new plant's model is learned; a run
+    without a detection is bit-identical to one without the burst. Off by default. Measured
+    (seeds 0-9, 2 -> 0.5 and 2 -> 5 kg at 60 s; README, honest notes): four generations for 40
+    s from the detection lower the median RMSE of the third period after the change from 0.0166
+    / 0.0177 rad to 0.0135 / 0.0142 and the final from 0.0008 / 0.0012 to 0.0006 / 0.0012, but
+    the recoveries within 3 periods go from 7 + 8 to 9 + 7 of 10 (the first period after 5 kg is
+    worse: the window holds few of the new plant's rows and the extra selection fits them);
+    with a 20 s delay 8 + 8. Each extra generation costs about as much as the first, so the
+    sample time during a burst of four is about twice the default's.
     """
 
     ratio: float = 400.0

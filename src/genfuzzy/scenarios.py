@@ -712,28 +712,40 @@ def suite_scenarios(quick: bool = False, base: dict | None = None, cases=None) -
     return out
 
 
-def _late_periods(summary: dict, after: float, period: float) -> str:
+def _late_periods(summary: dict, after: float, period: float, bound: dict | None = None) -> str:
     """The periods ending at or after ``after`` s whose RMSE is above twice the nominal one (the
     recovery threshold at :func:`genfuzzy.metrics.change_metrics`' defaults), as text: what kept
-    the recovery time beyond ``after``."""
+    the recovery time beyond ``after``. With ``bound`` (the exact-model inverse's summary of the
+    same scenario), each period also gives the bound's RMSE over the same period."""
     nominal = summary.get("rmse_nominal")
     rows = summary.get("period_rmse") or []
     if nominal is None or not rows:
         return ""
     threshold = 2.0 * nominal
+    bound_at = {round(start, 6): value for start, value in (bound or {}).get("period_rmse") or []}
+
+    def one(start, value):
+        text = f"{start:g}-{start + period:g} s at {value:.3g}"
+        b = bound_at.get(round(start, 6))
+        return text if b is None else f"{text} (exact inverse {b:.3g})"
+
     late = [
-        f"{start:g}-{start + period:g} s at {value:.3g}"
+        one(start, value)
         for start, value in rows
         if start + period >= after - 1e-9 and not value <= threshold
     ]
     return f"{', '.join(late)} rad > 2 x nominal {threshold:.3g}" if late else ""
 
 
-def suite_verdict(name: str, summary: dict, scenario: Scenario, periods: int = 3) -> tuple[bool, str]:
+def suite_verdict(
+    name: str, summary: dict, scenario: Scenario, periods: int = 3, bound: dict | None = None
+) -> tuple[bool, str]:
     """Pass/fail against the suite's targets, with the measured reason.
 
     Target: the loop recovers (recovery time not null and at most ``periods`` reference periods)
-    to a final RMSE of at most 0.05 rad with noise, 0.03 rad without.
+    to a final RMSE of at most 0.05 rad with noise, 0.03 rad without. ``bound``: the exact-model
+    inverse's summary of the same case; a late recovery's periods then also give its RMSE over
+    each of them (is the late period late for the ideal feedforward too?).
     """
     limit = 0.05 if scenario.loop.noise_std > 0 else 0.03
     period = scenario.loop.reference.period
@@ -749,7 +761,8 @@ def suite_verdict(name: str, summary: dict, scenario: Scenario, periods: int = 3
             reasons.append("never recovered to 2 x rmse_nominal")
         elif rec > periods * period + 1e-9:
             why = f"recovery {rec:g} s > {periods} periods ({periods * period:g} s)"
-            late = _late_periods(summary, scenario.loop.disturbances[0].time + periods * period, period)
+            after = scenario.loop.disturbances[0].time + periods * period
+            late = _late_periods(summary, after, period, bound)
             reasons.append(why + (f": {late}" if late else ""))
     if final > limit:
         reasons.append(f"final RMSE {final:.3g} rad > {limit} rad")
