@@ -368,7 +368,11 @@ class LoopConfig:
         (measured at 0.005 rad: its antecedents changed in 94-99% of the samples, the voltage
         by 0.3 V each time against 0.003-0.008 V when it stayed), and that switching noise on
         a plateau sets the lightly damped arm ringing. The mean over the last bests averages it
-        out at a lag of half the span.
+        out at a lag of half the span. Measured with 10 (README, honest notes; seeds 0-4, 2 -> 3
+        kg under the measurement filter): median final RMSE 0.0104 against 0.0158 rad at 0.001
+        rad of noise, 0.0168 against 0.0187 at 0.005, the recoveries unchanged (4 of 5 each);
+        without noise it is worse after a load change, because the mean lags the new model
+        (within 3 periods: 5 kg 2 of 5 against 4, 0.5 kg 2 against 3). Hence 1 by default.
     pid_gains : tuple of float
         (Kp V/rad, Ki V/(rad s), Kd V s/rad) for ``controller = "pid"``.
     feedback_gains : tuple of float
