@@ -18,7 +18,7 @@ import signal
 import sys
 from pathlib import Path
 
-from genfuzzy.sweep import aggregate, expand_tasks, parse_seeds, run_sweep
+from genfuzzy.sweep import aggregate, expand_tasks, parse_seeds, run_sweep, write_aggregate
 
 BASE = {"duration": 140.0, "disturbance": [{"time": 60.0, "mass": 4.0}]}
 
@@ -228,7 +228,11 @@ def main(argv=None) -> int:
         stop=lambda: "interrupted" if stopped else "",
         progress=progress,
     )
-    agg = aggregate(out, tasks_for(seeds))  # the whole study, whatever this call ran
+    # the whole study, whatever this call ran (with --only, run_sweep wrote the aggregate of
+    # the variants it was given: rewrite sweep.json / .md / .png for every variant)
+    agg = aggregate(out, tasks_for(seeds))
+    if args.only:
+        write_aggregate(out, agg)
     text = table(agg)
     (out / "choices.md").write_text(
         f"Seeds {args.seeds}; scenario {json.dumps(BASE)}; median / worst over seeds.\n\n{text}\n"
