@@ -224,8 +224,9 @@ class DetectConfig:
     / 0.0177 rad to 0.0135 / 0.0142 and the final from 0.0008 / 0.0012 to 0.0006 / 0.0012, but
     the recoveries within 3 periods go from 7 + 8 to 9 + 7 of 10 (the first period after 5 kg is
     worse: the window holds few of the new plant's rows and the extra selection fits them);
-    with a 20 s delay 8 + 8. Each extra generation costs about as much as the first, so the
-    sample time during a burst of four is about twice the default's.
+    with a 20 s delay 8 + 8; after the up-and-down suite case's drop to 1.5 kg the arm spins
+    longer (seeds 0-1). Each extra generation costs about as much as the first, so the sample
+    time during a burst of four is about twice the default's.
     """
 
     ratio: float = 400.0
