@@ -3,6 +3,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from genfuzzy.scenarios import apply_overrides, load_scenario, paper_scenarios, scenario_from_mapping
@@ -287,6 +288,8 @@ def test_suite_end_to_end(tmp_path):
     assert set(summary["cases"]) == {"mass-5kg", "noise-0.005"} and summary["complete"] is True
     report = (out / "report.md").read_text()
     assert "| mass-5kg |" in report and "| noise-0.005 |" in report
+    for case in ("mass-5kg", "noise-0.005"):  # a figure per case, in the report
+        assert (out / f"{case}.png").stat().st_size > 0 and f"![{case}]({case}.png)" in report
     # The bound of each case: the exact-model inverse through the same scenario, equal to the bit
     # to that scenario run on its own (the oracle), and in the case's table row.
     from genfuzzy.experiments import run_scenario
@@ -328,3 +331,108 @@ def test_settings_record_what_changes_the_run():
     assert pid["pid"] == {"kp": 7.0, "ki": 20.0, "kd": 5.0}
     faulty = settings_dict(scenario_from_mapping({"faults": {"dropout_rate": 0.1}}))
     assert faulty["faults"]["dropout_rate"] == 0.1
+
+
+def _late_case_summary(nominal, rows, recovery):
+    return {
+        "status": "complete",
+        "rmse_nominal": nominal,
+        "rmse_final": rows[-1][1],
+        "recovery_time_s": recovery,
+        "period_rmse": [list(r) for r in rows],
+    }
+
+
+def test_case_figure_draws_each_runs_periods_threshold_and_bound(tmp_path, monkeypatch):
+    """The per-case figure holds what the verdict reads: every run's period RMSEs (oracle: the
+    summaries they came from), each run's threshold at twice its nominal, the bound's periods
+    and the deadline 3 periods after the change."""
+    import genfuzzy.plots as plots
+    from genfuzzy.scenarios import suite_scenarios
+
+    sc = suite_scenarios(cases=["mass-5kg"])["mass-5kg"]
+    rows_a = [[0.0, 0.03], [20.0, 0.01], [40.0, 0.01], [60.0, 0.3], [80.0, 0.05], [100.0, 0.025]]
+    rows_b = [[0.0, 0.02], [20.0, 0.008], [40.0, 0.007], [60.0, 0.2], [80.0, 0.01], [100.0, 0.009]]
+    runs = {
+        "seed 0": _late_case_summary(0.01, rows_a, None),
+        "seed 1": _late_case_summary(0.007, rows_b, 40.0),
+    }
+    bound = {"period_rmse": [[60.0, 0.31], [80.0, 0.08], [100.0, 0.026]]}
+    captured = {}
+
+    def keep(fig, path, **_):
+        captured["fig"] = fig
+        return path
+
+    monkeypatch.setattr(plots, "_save", keep)
+    plots.plot_case_periods(
+        runs, tmp_path / "x.png", title="t", period=20.0, disturbances=sc.loop.disturbances, bound=bound
+    )
+    ax = captured["fig"].axes[0]
+    steps = [p for p in ax.patches if hasattr(p, "get_data")]
+    assert len(steps) == 3  # two runs and the bound
+    for patch, rows in zip(steps, (rows_a, rows_b, bound["period_rmse"]), strict=True):
+        data = patch.get_data()
+        values, edges = data.values, data.edges
+        np.testing.assert_array_equal(values, [r[1] for r in rows])
+        np.testing.assert_array_equal(edges, [r[0] for r in rows] + [rows[-1][0] + 20.0])
+    flat = sorted(
+        {float(line.get_ydata()[0]) for line in ax.lines if line.get_ydata()[0] == line.get_ydata()[1]}
+    )
+    assert flat == [0.014, 0.02]  # 2 x 0.007 and 2 x 0.01
+    upright = sorted(
+        {float(line.get_xdata()[0]) for line in ax.lines if line.get_xdata()[0] == line.get_xdata()[1]}
+    )
+    assert upright == [60.0, 120.0]  # the change and 3 periods after it
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert labels == ["seed 0 (recovery never)", "seed 1 (recovery 40 s)", "exact-model inverse (bound)"]
+    assert ax.get_yscale() == "log"
+
+
+def test_suite_report_rebuilds_from_its_summary(tmp_path):
+    """write_suite_report: the verdicts, one figure per case and the report from a summary alone;
+    rebuilt from the summary.json it wrote, the report is the same, byte for byte."""
+    from genfuzzy.cli import write_suite_report
+    from genfuzzy.scenarios import suite_scenarios
+
+    scenarios = suite_scenarios(cases=["mass-5kg", "sine"])
+    late = [
+        [0.0, 0.03],
+        [20.0, 0.02],
+        [40.0, 0.01],
+        [60.0, 0.3],
+        [80.0, 0.05],
+        [100.0, 0.015],
+        [120.0, 0.025],
+    ]
+    late += [[140.0, 0.02], [160.0, 0.01], [180.0, 0.01]]
+    ok = [[start, 0.01 if start < 60 or start > 60 else 0.2] for start, _ in late]
+    data = {
+        "complete": True,
+        "seeds": [0, 1],
+        "scenarios": {
+            "mass-5kg@seed0": _late_case_summary(0.01, late, 100.0),
+            "mass-5kg@seed1": _late_case_summary(0.01, ok, 40.0),
+            "sine@seed0": _late_case_summary(0.01, ok, 40.0),
+        },
+        "cases": {},
+        "exact_inverse": {"mass-5kg@exact-inverse": _late_case_summary(0.001, ok, 40.0)},
+        "seconds": 1.0,
+    }
+    out = tmp_path / "a"
+    out.mkdir()
+    lines = write_suite_report(out, data, scenarios)
+    assert data["cases"]["mass-5kg"]["passing"] == 1 and data["cases"]["mass-5kg"]["runs"] == 2
+    assert data["cases"]["sine"]["passing"] == 1 and data["cases"]["sine"]["runs"] == 1
+    row = next(line for line in lines if line.startswith("| mass-5kg |"))
+    assert (
+        "| 1 of 2 |" in row and "seed 0: recovery 100 s > 3 periods (60 s): 120-140 s at 0.025 (exact" in row
+    )
+    assert (out / "mass-5kg.png").stat().st_size > 0 and (out / "sine.png").stat().st_size > 0
+    report = (out / "report.md").read_text()
+    assert "![mass-5kg](mass-5kg.png)" in report and "![sine](sine.png)" in report
+    again = tmp_path / "b"
+    again.mkdir()
+    write_suite_report(again, json.loads((out / "summary.json").read_text()), scenarios)
+    assert (again / "report.md").read_text() == report
+    assert json.loads((again / "summary.json").read_text()) == json.loads((out / "summary.json").read_text())

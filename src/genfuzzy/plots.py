@@ -15,6 +15,7 @@ __all__ = [
     "plot_cost_history",
     "plot_tracking",
     "plot_overlay",
+    "plot_case_periods",
     "plot_membership_snapshots",
     "plot_rule_firing",
     "plot_identifier_cost",
@@ -145,6 +146,65 @@ def plot_overlay(results: dict, path, *, title: str, disturbances=(), t0=None, t
     for a in (ax, axu):
         a.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="upper right")
+    return _save(fig, path)
+
+
+def plot_case_periods(
+    runs: dict,
+    path,
+    *,
+    title: str,
+    period: float,
+    disturbances=(),
+    bound=None,
+    periods: int = 3,
+    factor: float = 2.0,
+) -> Path:
+    """One suite case at a glance: every run's RMSE per reference period (a step over the period,
+    log scale) beside its recovery threshold (``factor`` x its nominal RMSE, dashed, its color),
+    the exact-model inverse's periods (``bound``, black), the changes (red) and the deadline the
+    recovery is judged against (``periods`` periods after each change, grey).
+
+    ``runs``: label -> summary (``period_rmse`` rows ``[start, rmse]``, ``rmse_nominal``,
+    ``recovery_time_s``), as :func:`genfuzzy.experiments.run_scenario` returns; ``bound`` the
+    same for the exact-model inverse, or None. Runs without period RMSEs are left out."""
+    fig, ax = plt.subplots(figsize=(9, 4.2))
+    floor = []
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for n, (label, summary) in enumerate(runs.items()):
+        rows = np.asarray(summary.get("period_rmse") or [], dtype=float).reshape(-1, 2)
+        if not rows.size:
+            continue
+        color = colors[n % len(colors)]
+        rec = summary.get("recovery_time_s")
+        tag = "never" if rec is None else f"{rec:g} s"
+        edges = np.append(rows[:, 0], rows[-1, 0] + period)
+        ax.stairs(rows[:, 1], edges, baseline=None, color=color, lw=1.3, label=f"{label} (recovery {tag})")
+        nominal = summary.get("rmse_nominal")
+        if nominal is not None and nominal > 0:
+            ax.axhline(factor * nominal, color=color, ls="--", lw=0.8)
+        floor.append(rows[:, 1][rows[:, 1] > 0])
+    if bound is not None and bound.get("period_rmse"):
+        rows = np.asarray(bound["period_rmse"], dtype=float).reshape(-1, 2)
+        edges = np.append(rows[:, 0], rows[-1, 0] + period)
+        ax.stairs(rows[:, 1], edges, baseline=None, color="k", lw=2.0, label="exact-model inverse (bound)")
+        floor.append(rows[:, 1][rows[:, 1] > 0])
+    for d in disturbances:
+        ax.axvline(d.time, color="tab:red", ls=":", lw=1.2)
+        ax.axvline(d.time + periods * period, color="0.5", ls="-.", lw=1.0)
+    values = np.concatenate(floor) if floor else np.array([])
+    if values.size:
+        ax.set_yscale("log")
+        ax.set_ylim(values.min() / 2, values.max() * 2)
+    ax.set_xlabel("time (s): each step is one reference period")
+    ax.set_ylabel("tracking RMSE (rad)")
+    ax.set_title(
+        f"{title}\ndashed: each run's threshold ({factor:g} x its nominal); red: a change; grey: "
+        f"{periods} periods after it",
+        fontsize=9,
+    )
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7, loc="upper right")
     return _save(fig, path)
 
 
