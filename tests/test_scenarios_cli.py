@@ -387,6 +387,13 @@ def test_case_figure_draws_each_runs_periods_threshold_and_bound(tmp_path, monke
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
     assert labels == ["seed 0 (recovery never)", "seed 1 (recovery 40 s)", "exact-model inverse (bound)"]
     assert ax.get_yscale() == "log"
+    # A diverged run's periods (NaN, inf) and a run without periods draw without error, and the
+    # axis limits come from the finite ones.
+    runs["seed 2"] = _late_case_summary(0.01, [[0.0, 0.02], [20.0, float("nan")], [40.0, float("inf")]], None)
+    runs["seed 3"] = {"status": "diverged", "period_rmse": None}
+    plots.plot_case_periods(runs, tmp_path / "y.png", title="t", period=20.0, bound=None)
+    low, high = captured["fig"].axes[0].get_ylim()
+    assert np.isfinite(low) and np.isfinite(high) and low < 0.007 and high > 0.3
 
 
 def test_suite_report_rebuilds_from_its_summary(tmp_path):

@@ -183,16 +183,17 @@ def plot_case_periods(
         nominal = summary.get("rmse_nominal")
         if nominal is not None and nominal > 0:
             ax.axhline(factor * nominal, color=color, ls="--", lw=0.8)
-        floor.append(rows[:, 1][rows[:, 1] > 0])
+        floor.append(rows[:, 1])
     if bound is not None and bound.get("period_rmse"):
         rows = np.asarray(bound["period_rmse"], dtype=float).reshape(-1, 2)
         edges = np.append(rows[:, 0], rows[-1, 0] + period)
         ax.stairs(rows[:, 1], edges, baseline=None, color="k", lw=2.0, label="exact-model inverse (bound)")
-        floor.append(rows[:, 1][rows[:, 1] > 0])
+        floor.append(rows[:, 1])
     for d in disturbances:
         ax.axvline(d.time, color="tab:red", ls=":", lw=1.2)
         ax.axvline(d.time + periods * period, color="0.5", ls="-.", lw=1.0)
     values = np.concatenate(floor) if floor else np.array([])
+    values = values[np.isfinite(values) & (values > 0)]  # a diverged run's periods set no limit
     if values.size:
         ax.set_yscale("log")
         ax.set_ylim(values.min() / 2, values.max() * 2)
