@@ -38,7 +38,7 @@ from hypothesis import strategies as st
 
 from genfuzzy.fuzzy import FuzzySystem
 from genfuzzy.genetic import GAConfig
-from genfuzzy.loop import ExcitationConfig
+from genfuzzy.identification import ExcitationConfig
 from genfuzzy.plant import ArmParams
 from genfuzzy.reference import ReferenceConfig
 from genfuzzy.scenarios import (

@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 from genfuzzy.experiments import TIMING_KEYS, run_scenario, write_json
-from genfuzzy.loop import RunResult, run_online
+from genfuzzy.loop import run_online
+from genfuzzy.results import RunResult
 from genfuzzy.scenarios import scenario_from_mapping
 
 TINY = {

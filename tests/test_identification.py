@@ -4,8 +4,11 @@ import pytest
 from genfuzzy.identification import (
     DEFAULT_REGRESSOR,
     PAPER_REGRESSOR,
+    ExcitationConfig,
     IdentifierConfig,
     RegressorSpec,
+    excitation_data,
+    excitation_voltage,
     fit_scaling,
     identify,
     initial_population,
@@ -14,7 +17,6 @@ from genfuzzy.identification import (
     valid_indices,
     wrap_angle,
 )
-from genfuzzy.loop import ExcitationConfig, excitation_data, excitation_voltage
 from genfuzzy.plant import ArmParams
 
 

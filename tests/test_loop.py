@@ -3,8 +3,10 @@ import math
 import numpy as np
 import pytest
 
+from genfuzzy.detect import DetectConfig
 from genfuzzy.experiments import pose_output, summarize_run
-from genfuzzy.loop import DetectConfig, LoopConfig, RunResult, run_online
+from genfuzzy.loop import LoopConfig, run_online
+from genfuzzy.results import RunResult
 from genfuzzy.scenarios import scenario_from_mapping
 
 TINY = {
@@ -172,7 +174,7 @@ def test_a_dead_sensor_stops_the_run_cleanly():
 
 def test_window_ages_count_from_the_newest_row():
     """Oracle: push rows numbered 0, 1, 2, ...; a row's age is the newest number minus its own."""
-    from genfuzzy.loop import _Window
+    from genfuzzy.online import Window as _Window
 
     win = _Window(5, 1)
     for j in range(12):
@@ -427,7 +429,7 @@ def test_feedback_term_is_added_to_the_exact_inverse(gains):
 def test_feedback_is_off_by_default_and_in_the_paper_preset_and_reaches_compare():
     """No feedback by default (the pure inverse feedforward), nor in the paper preset unless set;
     compare's exact-model inverse gets the same term as genfuzzy when one is set (like for like)."""
-    from genfuzzy.scenarios import compare_scenarios
+    from genfuzzy.suites import compare_scenarios
 
     assert scenario_from_mapping({}).loop.feedback_gains == (0.0, 0.0)
     paper = {"identifier": {"preset": "paper"}}

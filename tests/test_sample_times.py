@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from genfuzzy.experiments import TIMING_KEYS, run_scenario
-from genfuzzy.loop import SampleTimes, run_online
+from genfuzzy.loop import run_online
+from genfuzzy.results import SampleTimes
 from genfuzzy.scenarios import scenario_from_mapping
 
 BIN = float(SampleTimes.EDGES[1] / SampleTimes.EDGES[0])  # one bin's width as a ratio

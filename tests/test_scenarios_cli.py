@@ -6,7 +6,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from genfuzzy.scenarios import apply_overrides, load_scenario, paper_scenarios, scenario_from_mapping
+from genfuzzy.scenarios import apply_overrides, load_scenario, scenario_from_mapping
+from genfuzzy.suites import paper_scenarios
 
 ISSUE_EXAMPLE = """
 seed = 0
@@ -211,7 +212,7 @@ def test_cli_bad_setting_is_one_line_exit_2(tmp_path):
 
 
 def test_suite_verdicts_have_reasons():
-    from genfuzzy.scenarios import suite_scenarios, suite_verdict
+    from genfuzzy.suites import suite_scenarios, suite_verdict
 
     sc = suite_scenarios(quick=True, cases=["noise-0.005"])["noise-0.005"]
     ok = {"status": "complete", "rmse_final": 0.04, "recovery_time_s": 5.0}
@@ -224,7 +225,7 @@ def test_suite_verdicts_have_reasons():
 
 
 def test_a_late_recovery_names_the_periods_above_the_threshold():
-    from genfuzzy.scenarios import suite_scenarios, suite_verdict
+    from genfuzzy.suites import suite_scenarios, suite_verdict
 
     sc = suite_scenarios(cases=["mass-5kg"])["mass-5kg"]  # change at 60 s, 20 s periods
     # Nominal 0.01: threshold 0.02. 80-100 s is above it but within the 3 allowed periods (it
@@ -293,7 +294,7 @@ def test_suite_end_to_end(tmp_path):
     # The bound of each case: the exact-model inverse through the same scenario, equal to the bit
     # to that scenario run on its own (the oracle), and in the case's table row.
     from genfuzzy.experiments import run_scenario
-    from genfuzzy.scenarios import suite_scenarios
+    from genfuzzy.suites import suite_scenarios
 
     assert set(summary["exact_inverse"]) == {"mass-5kg@exact-inverse", "noise-0.005@exact-inverse"}
     alone = suite_scenarios(quick=True, base={"controller": "exact"}, cases=["mass-5kg"])["mass-5kg"]
@@ -348,7 +349,7 @@ def test_case_figure_draws_each_runs_periods_threshold_and_bound(tmp_path, monke
     summaries they came from), each run's threshold at twice its nominal, the bound's periods
     and the deadline 3 periods after the change."""
     import genfuzzy.plots as plots
-    from genfuzzy.scenarios import suite_scenarios
+    from genfuzzy.suites import suite_scenarios
 
     sc = suite_scenarios(cases=["mass-5kg"])["mass-5kg"]
     rows_a = [[0.0, 0.03], [20.0, 0.01], [40.0, 0.01], [60.0, 0.3], [80.0, 0.05], [100.0, 0.025]]
@@ -400,7 +401,7 @@ def test_suite_report_rebuilds_from_its_summary(tmp_path):
     """write_suite_report: the verdicts, one figure per case and the report from a summary alone;
     rebuilt from the summary.json it wrote, the report is the same, byte for byte."""
     from genfuzzy.cli import write_suite_report
-    from genfuzzy.scenarios import suite_scenarios
+    from genfuzzy.suites import suite_scenarios
 
     scenarios = suite_scenarios(cases=["mass-5kg", "sine"])
     late = [

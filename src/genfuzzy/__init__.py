@@ -10,8 +10,9 @@ __version__ = "0.1.0"
 from .experiments import run_scenario
 from .fuzzy import FuzzySystem
 from .identification import IdentifierConfig, identify
-from .loop import LoopConfig, RunResult, run_online
+from .loop import LoopConfig, run_online
 from .plant import ArmParams, SingleLinkArm
+from .results import RunResult
 from .scenarios import Scenario, load_scenario
 from .tsk import LinearFuzzySystem
 

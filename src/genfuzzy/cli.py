@@ -98,10 +98,10 @@ def _cmd_plant(args) -> int:
     unknown = set(data) - {"plant"}
     if unknown:
         raise UsageError(f"plant: only plant.<field> settings are allowed, got {sorted(unknown)}")
-    from .scenarios import _plant
+    from .scenarios import plant_from_mapping
 
     try:
-        params = _plant(data.get("plant", {}), "plant")
+        params = plant_from_mapping(data.get("plant", {}), "plant")
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     if not (args.dt > 0 and np.isfinite(args.dt)):
@@ -334,7 +334,8 @@ def _cmd_paper(args) -> int:
     from .experiments import identification_experiment, write_identification, write_json
     from .identification import IdentifierConfig
     from .report import write_paper_report
-    from .scenarios import apply_overrides, paper_scenarios
+    from .scenarios import apply_overrides
+    from .suites import paper_scenarios
 
     seeds = _parse_seeds(args.seeds) if args.seeds else [args.seed]
     try:
@@ -393,7 +394,8 @@ def _cmd_compare(args) -> int:
     from .experiments import run_scenario, write_json
     from .plots import plot_overlay
     from .report import metrics_table
-    from .scenarios import apply_overrides, compare_scenarios
+    from .scenarios import apply_overrides
+    from .suites import compare_scenarios
 
     try:
         scenarios = compare_scenarios(quick=args.quick, base=apply_overrides({}, args.set))
@@ -473,7 +475,7 @@ def write_suite_report(out: Path, data: dict, scenarios: dict) -> list[str]:
     from .experiments import write_json
     from .plots import plot_case_periods
     from .report import metrics_table, seed_statistics
-    from .scenarios import suite_verdict
+    from .suites import suite_verdict
 
     seeds = data["seeds"]
     lines = [
@@ -556,7 +558,8 @@ def write_suite_report(out: Path, data: dict, scenarios: dict) -> list[str]:
 
 
 def _cmd_suite(args) -> int:
-    from .scenarios import SUITE_CASES, apply_overrides, suite_scenarios
+    from .scenarios import apply_overrides
+    from .suites import SUITE_CASES, suite_scenarios
 
     seeds = _parse_seeds(args.seeds)
     cases = None if not args.cases else args.cases.split(",")

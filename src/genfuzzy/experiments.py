@@ -19,22 +19,19 @@ import numpy as np
 
 from . import metrics, plots
 from .identification import (
+    ExcitationConfig,
     IdentifierConfig,
+    excitation_data,
+    excitation_voltage,
     identify,
     regressor_rows,
     regressor_targets,
     valid_indices,
     wrap_angle,
 )
-from .loop import (
-    SAMPLE_TIME_KEYS,
-    ExcitationConfig,
-    RunResult,
-    excitation_data,
-    excitation_voltage,
-    run_online,
-)
+from .loop import run_online
 from .plant import ArmParams
+from .results import SAMPLE_TIME_KEYS, RunResult
 from .runlog import COLUMNS, FIELDS, RunStats, StreamLog, timeseries_rows
 from .scenarios import Scenario
 

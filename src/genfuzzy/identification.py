@@ -22,7 +22,6 @@ centers and widths.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
@@ -30,6 +29,7 @@ import numpy as np
 from . import fuzzy
 from ._hybrid import fit_linear, fit_outputs
 from .genetic import GAConfig, GAState, ask, init_state, reevaluate, tell
+from .settings import setting, validate
 from .tsk import LinearFuzzySystem, decode_linear, encode_linear, evaluate_linear, n_genes_linear
 
 __all__ = [
@@ -49,6 +49,9 @@ __all__ = [
     "IdentificationResult",
     "identify",
     "wrap_angle",
+    "ExcitationConfig",
+    "excitation_voltage",
+    "excitation_data",
 ]
 
 
@@ -141,6 +144,8 @@ class RegressorSpec:
                 raise ValueError(f"identifier.{name} must not repeat a lag, got {list(lags)!r}")
         if not self.y_lags:
             raise ValueError("identifier.y_lags must hold at least one lag")
+        if not isinstance(self.wrap, bool):
+            raise ValueError(f"identifier.wrap must be true or false, got {self.wrap!r}")
         if self.coordinates not in ("lags", "differences"):
             raise ValueError(
                 f"identifier.coordinates must be 'lags' or 'differences', got {self.coordinates!r}"
@@ -272,69 +277,57 @@ NUMERIC_SETTINGS = (
 
 @dataclass(frozen=True)
 class IdentifierConfig:
-    """Settings of the genetic-fuzzy inverse identifier.
+    """Settings of the genetic-fuzzy inverse identifier (ranges in each field's metadata).
 
-    Attributes
-    ----------
-    n_rules : int
-        R, number of rules (paper: 60).
-    regressor : RegressorSpec
-    ga : GAConfig
-    mode : {"ga", "hybrid"}
-        ``ga``: the GA searches every gene (paper). ``hybrid``: output centers by ridge least
-        squares for every chromosome, the GA searches centers and widths.
-    consequent : {"constant", "linear"}
-        ``constant``: the paper's rule outputs y_L. ``linear``: first-order rules
-        y_L + a_L . (x - c_L) (:mod:`genfuzzy.tsk`), solved by least squares (hybrid mode only).
-    ridge : float
-        Hybrid only: weight of the pull of each output center toward its current value, relative
-        to the mean firing mass; keeps rules the data does not reach where they were.
-    slope_ridge : float
-        Linear consequents only: the ridge on every slope as a multiple of the ridge on the
-        output centers (1: the same pull on every unknown). A rule's slope columns
-        ``phi_L (x - c_L)`` carry far less mass than its output column ``phi_L`` (on the online
-        window about 0.1-0.5 against 3-10), so with one ridge for all the slopes barely move
-        from their prior and the model cannot learn how the voltage must answer a swing of the
-        arm; below 1 they follow the data. 0.3 by default since the tenth session (1 before),
-        measured best of 0.1, 0.3 and 1 online and better than 1 offline (README, "the slope
-        ridge").
-    init : {"diagonal", "data", "grid"}
-        Initial rule centers. ``diagonal``: the paper's "60 equally spaced membership functions",
-        rule L at the same equally spaced position on every (normalized) input. ``data``: rule L
-        at the L-th of R equally spaced samples of the training data. ``grid``: Latin-hypercube-like
-        equally spaced positions, an independent permutation per input.
-    init_width : float
-        Initial full base width w of every membership (normalized input units).
-    center_sigma, width_sigma : float
-        Mutation step for centers and widths (normalized input units).
-    output_sigma : float
-        Mutation step for output centers, as a fraction of the target's standard deviation.
-    min_width, max_width : float
-        Bounds that keep widths positive after crossover and mutation.
+    ``mode = "ga"``: the GA searches every gene (the paper); ``"hybrid"``: the consequents are
+    solved by ridge least squares for every chromosome while the GA searches centers and widths.
+    ``consequent = "linear"``: first-order rules y_L + a_L . (x - c_L) (hybrid only). ``ridge``
+    pulls each output center toward its prior, relative to the mean firing mass; ``slope_ridge``
+    is the slopes' ridge as a multiple of it (below 1 the slopes follow the data: their columns
+    carry far less mass than the output columns). ``init``: initial centers on the diagonal (the
+    paper's "60 equally spaced membership functions"), at equally spaced data rows, or on a
+    Latin-hypercube-like grid. Widths and steps are in normalized input units; ``output_sigma``
+    is a fraction of the target's standard deviation.
     """
 
-    n_rules: int = 10
+    n_rules: int = setting(10, key="identifier.rules", low=1, high=1000, integer=True, doc="R, rules")
     regressor: RegressorSpec = field(default_factory=lambda: DEFAULT_REGRESSOR)
     ga: GAConfig = field(default_factory=GAConfig.default)
-    mode: str = "hybrid"
-    consequent: str = "linear"
-    ridge: float = 0.1
-    slope_ridge: float = 0.3
-    init: str = "data"
-    init_width: float = 1.5
-    center_sigma: float = 0.02
-    width_sigma: float = 0.02
-    output_sigma: float = 0.05
-    min_width: float = 0.02
-    max_width: float = 4.0
+    mode: str = setting("hybrid", key="identifier.mode", choices=("ga", "hybrid"), doc="pure GA or hybrid")
+    consequent: str = setting(
+        "linear",
+        key="identifier.consequent",
+        choices=("constant", "linear"),
+        doc="zero- or first-order rules",
+    )
+    ridge: float = setting(
+        0.1, key="identifier.ridge", low=0, high=1e6, doc="pull of the outputs to the prior"
+    )
+    slope_ridge: float = setting(
+        0.3, key="identifier.slope_ridge", low=0, high=1e6, doc="slopes' ridge, relative"
+    )
+    init: str = setting(
+        "data", key="identifier.init", choices=("diagonal", "data", "grid"), doc="initial centers"
+    )
+    init_width: float = setting(
+        1.5, key="identifier.init_width", low=0, low_open=True, high=1e6, doc="initial width (normalized)"
+    )
+    center_sigma: float = setting(0.02, key="identifier.center_sigma", low=0, high=1e6, doc="mutation step")
+    width_sigma: float = setting(0.02, key="identifier.width_sigma", low=0, high=1e6, doc="mutation step")
+    output_sigma: float = setting(0.05, key="identifier.output_sigma", low=0, high=1e6, doc="mutation step")
+    min_width: float = setting(
+        0.02, key="identifier.min_width", low=0, low_open=True, high=1e6, doc="width bound"
+    )
+    max_width: float = setting(
+        4.0, key="identifier.max_width", low=0, low_open=True, high=1e6, doc="width bound"
+    )
 
     def __post_init__(self):
-        if (
-            isinstance(self.n_rules, bool)
-            or not isinstance(self.n_rules, int)
-            or not 1 <= self.n_rules <= 1000
-        ):
-            raise ValueError(f"identifier.rules must be an integer in [1, 1000], got {self.n_rules!r}")
+        validate(self)
+        if not isinstance(self.regressor, RegressorSpec):
+            raise ValueError(
+                f"identifier.regressor must be a RegressorSpec, got {type(self.regressor).__name__}"
+            )
         if (self.consequent == "linear" or self.mode == "hybrid") and self.n_rules * (
             self.regressor.n_inputs + 1 if self.consequent == "linear" else 1
         ) > 500:
@@ -342,24 +335,11 @@ class IdentifierConfig:
                 f"identifier.rules must be at most {500 // (self.regressor.n_inputs + 1)} with linear consequents "
                 f"(at most 500 least-squares unknowns per chromosome), got {self.n_rules}"
             )
-        if self.mode not in ("ga", "hybrid"):
-            raise ValueError(f"identifier.mode must be 'ga' or 'hybrid', got {self.mode!r}")
-        if self.consequent not in ("constant", "linear"):
-            raise ValueError(f"identifier.consequent must be 'constant' or 'linear', got {self.consequent!r}")
         if self.consequent == "linear" and self.mode != "hybrid":
             raise ValueError(
                 "identifier.consequent = 'linear' needs identifier.mode = 'hybrid' (the slopes "
                 "are solved by least squares)"
             )
-        if self.init not in ("diagonal", "data", "grid"):
-            raise ValueError(f"identifier.init must be 'diagonal', 'data' or 'grid', got {self.init!r}")
-        for name in NUMERIC_SETTINGS:
-            value = getattr(self, name)
-            positive = name not in ("ridge", "slope_ridge", "center_sigma", "width_sigma", "output_sigma")
-            bad = isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value)
-            if bad or value < 0 or (positive and value == 0) or value > 1e6:
-                rng = "(0, 1e6]" if positive else "[0, 1e6]"
-                raise ValueError(f"identifier.{name} must be a finite number in {rng}, got {value!r}")
         if self.min_width >= self.max_width:
             raise ValueError(
                 f"identifier.min_width ({self.min_width}) must be below identifier.max_width ({self.max_width})"
@@ -747,3 +727,50 @@ def identify(
         scaling=ident.scaling,
         unfired=int(np.count_nonzero(unfired)),
     )
+
+
+@dataclass(frozen=True)
+class ExcitationConfig:
+    """The open-loop voltage that excites the arm for the offline warm start.
+
+    Random levels uniform in [-level, level] V, each held for a random time in
+    [hold_min, hold_max] s, smoothed by the critically damped filter (a/(s+a))**3 with
+    a = ``smoothing`` rad/s so that the voltage, like a tracking controller's, has no jumps. At
+    2 kg, +-18 V keeps the arm in about +-1.5 rad, the working range of the +-1 rad reference.
+    """
+
+    level: float = setting(18.0, low=0, low_open=True, high=1e5, unit="V", doc="largest level")
+    hold_min: float = setting(1.0, low=0, low_open=True, high=1e5, unit="s", doc="shortest hold")
+    hold_max: float = setting(3.0, low=0, low_open=True, high=1e5, unit="s", doc="longest hold")
+    smoothing: float = setting(3.0, low=0, low_open=True, high=1e5, unit="rad/s", doc="filter corner")
+    duration: float = setting(120.0, low=0, low_open=True, high=1e5, unit="s", doc="length of the data")
+
+    def __post_init__(self):
+        validate(self, "excitation.")
+        if self.hold_min > self.hold_max:
+            raise ValueError("excitation.hold_min must not exceed excitation.hold_max")
+
+
+def excitation_voltage(config: ExcitationConfig, dt: float, rng: np.random.Generator) -> np.ndarray:
+    """Voltage samples (V) of the excitation signal for ``config.duration`` seconds."""
+    from .reference import reference_model_output
+
+    n = int(round(config.duration / dt))
+    holds = []
+    total = 0.0
+    while total < config.duration:
+        h = rng.uniform(config.hold_min, config.hold_max)
+        holds.append(h)
+        total += h
+    levels = rng.uniform(-config.level, config.level, len(holds))
+    edges = np.cumsum(holds)
+    t = np.arange(n) * dt
+    raw = levels[np.searchsorted(edges, t, side="right").clip(0, len(levels) - 1)]
+    return reference_model_output(raw, dt, config.smoothing, 3)[1:]
+
+
+def excitation_data(params, dt: float, voltages: np.ndarray) -> np.ndarray:
+    """Angles y(0..N-1) (rad) of the arm from rest driven by ``voltages`` (u(k) applied after y(k))."""
+    from .plant import simulate
+
+    return simulate(params, dt, voltages)[:-1, 0]

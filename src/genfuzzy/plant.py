@@ -23,8 +23,8 @@ from __future__ import annotations
 import math
 import numbers
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
-from typing import NamedTuple
+from dataclasses import dataclass, fields, replace
+from typing import NamedTuple, Protocol
 
 import numba
 import numpy as np
@@ -37,6 +37,7 @@ __all__ = [
     "ArmParams",
     "PlantDivergenceError",
     "SingleLinkArm",
+    "Plant",
     "derivative",
     "discretize",
     "equilibrium_state",
@@ -699,8 +700,45 @@ class SingleLinkArm:
             return theta
         raise PlantDivergenceError(self.sample, np.array([theta, omega, current]), reason)
 
+    @property
+    def output(self) -> float:
+        """The true output now: the angle theta (rad)."""
+        return self._theta
+
+    @property
+    def last_input(self) -> float:
+        """The input applied in the last step after clipping: :attr:`last_voltage` (V)."""
+        return self.last_voltage
+
+    def change(self, changes: dict) -> None:
+        """A scheduled change of parameters (e.g. ``{"mass": 3.0}``), effective from the next step."""
+        self.params = replace(self.params, **changes)
+
     def __repr__(self) -> str:
         return (
             f"SingleLinkArm(params={self._params!r}, dt={self._dt}, voltage_limit={self._voltage_limit}, "
             f"angle_bound={self._angle_bound}, substeps={self._substeps}, state={self.state.tolist()})"
         )
+
+
+class Plant(Protocol):
+    """What the online loop needs of a plant (:class:`SingleLinkArm` is one).
+
+    ``step(u)`` holds the input ``u`` for one sample of ``dt`` s and returns the true output at
+    its end (raising :class:`PlantDivergenceError` if the plant diverges); ``output`` is the true
+    output now, ``last_input`` the input the last step applied (after any clipping), ``change`` a
+    scheduled change of parameters (a disturbance), ``params`` the parameters in force.
+    """
+
+    dt: float
+    params: object
+
+    @property
+    def output(self) -> float: ...
+
+    @property
+    def last_input(self) -> float: ...
+
+    def step(self, u: float) -> float: ...
+
+    def change(self, changes: dict) -> None: ...

@@ -20,6 +20,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import signal
 
+from .settings import setting, validate
+
 __all__ = [
     "ReferenceConfig",
     "REFERENCE_SHAPES",
@@ -64,33 +66,22 @@ class ReferenceConfig:
         File for ``shape = "csv"``.
     """
 
-    shape: str = "square"
-    amplitude: float = 1.0  # rad
-    period: float = 20.0  # s
-    bandwidth: float = 2.0  # rad/s
-    order: int = 3
-    step_time: float | None = None  # s
-    seed: int = 0
+    shape: str = setting("square", key="reference.shape", choices=REFERENCE_SHAPES, doc="reference input")
+    amplitude: float = setting(1.0, key="reference.amplitude", low=0, low_open=True, high=100.0, unit="rad")
+    period: float = setting(20.0, key="reference.period", low=0, low_open=True, high=1e6, unit="s")
+    bandwidth: float = setting(2.0, key="reference.bandwidth", low=0, low_open=True, high=1e3, unit="rad/s")
+    order: int = setting(3, key="reference.order", low=3, high=8, integer=True, doc="reference model order")
+    step_time: float | None = setting(
+        None, key="reference.step_time", low=0, low_open=True, high=1e6, allow_none=True, unit="s"
+    )
+    seed: int = setting(0, key="reference.seed", low=0, integer=True, doc="random levels' seed")
     csv_path: str | None = None
     _csv: tuple = field(default=(), repr=False, compare=False)
 
     def __post_init__(self):
-        if self.shape not in REFERENCE_SHAPES:
-            raise ValueError(f"reference.shape must be one of {REFERENCE_SHAPES}, got {self.shape!r}")
-        for name in ("amplitude", "period", "bandwidth"):
-            value = getattr(self, name)
-            if not _is_real(value) or not math.isfinite(value) or value <= 0:
-                raise ValueError(f"reference.{name} must be a finite number > 0, got {value!r}")
-        if self.amplitude > 100:
-            raise ValueError(f"reference.amplitude must be at most 100 rad, got {self.amplitude!r}")
-        if isinstance(self.order, bool) or not isinstance(self.order, int) or not 3 <= self.order <= 8:
-            raise ValueError(f"reference.order must be an integer in [3, 8], got {self.order!r}")
-        if self.step_time is not None and (
-            not _is_real(self.step_time) or not math.isfinite(self.step_time) or self.step_time <= 0
-        ):
-            raise ValueError(f"reference.step_time must be a finite number > 0, got {self.step_time!r}")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ValueError(f"reference.seed must be an integer >= 0, got {self.seed!r}")
+        validate(self)
+        if self.csv_path is not None and not isinstance(self.csv_path, str):
+            raise ValueError(f"reference.csv_path must be a file path (a string), got {self.csv_path!r}")
         if self.shape == "csv":
             if not self.csv_path:
                 raise ValueError("reference.csv_path is required when reference.shape = 'csv'")

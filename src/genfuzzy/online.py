@@ -1,0 +1,291 @@
+"""The online identifier of Fig. 4: a sliding window of regressor rows and the GA that keeps
+learning on it, warm-started offline.
+
+Each sample the newest row enters the window (after the change detector has seen its
+innovation), the GA runs its generations on the window, and the controller copies the best
+chromosome. In hybrid mode the least squares pulls the consequents toward a prior (the warm
+model, slowly averaged, rescaled after a detected change); see :class:`~genfuzzy.loop.LoopConfig`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import replace
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from . import fuzzy
+from .detect import ChangeDetector
+from .identification import (
+    Identifier,
+    excitation_data,
+    excitation_voltage,
+    fit_scaling,
+    identify,
+    regressor_rows,
+    regressor_targets,
+    valid_indices,
+)
+from .reference import ReferenceStream
+from .tsk import evaluate_linear
+
+if TYPE_CHECKING:
+    from .loop import LoopConfig
+
+__all__ = ["Window", "warm_start", "reference_row_range", "OnlineIdentifier"]
+
+
+class Window:
+    """Ring buffer of the last ``size`` normalized regressor rows, their targets and weights."""
+
+    def __init__(self, size: int, n_inputs: int):
+        self.X = np.zeros((size, n_inputs))
+        self.t = np.zeros(size)
+        self.w = np.ones(size)
+        self.count = 0
+        self.size = size
+        self.discounted = False
+
+    def push(self, x: np.ndarray, target: float) -> None:
+        i = self.count % self.size
+        self.X[i] = x
+        self.t[i] = target
+        self.w[i] = 1.0
+        self.count += 1
+
+    def discount(self, factor: float) -> None:
+        """Multiply the weight of every row held now by ``factor`` (rows pushed later weigh 1)."""
+        self.w *= factor
+        self.discounted = True
+
+    def weights(self) -> np.ndarray | None:
+        """Each row's own weight, in :meth:`view`'s order (None while every row weighs 1)."""
+        if not self.discounted:
+            return None
+        return self.w[: min(self.count, self.size)]
+
+    def view(self) -> tuple[np.ndarray, np.ndarray]:
+        n = min(self.count, self.size)
+        return self.X[:n], self.t[:n]
+
+    def ages(self) -> np.ndarray:
+        """Age in rows (0: the newest) of every row of :meth:`view`, in its order."""
+        n = min(self.count, self.size)
+        return (self.count - 1 - np.arange(n)) % self.size
+
+
+def warm_start(
+    config: LoopConfig, rng: np.random.Generator, scaling_rows: np.ndarray | None = None, stop=None
+):
+    """Offline identification on excitation data: the identifier the online loop starts from.
+
+    Returns the :class:`~genfuzzy.identification.Identifier` (whole population), a dict
+    describing the warm start, and the normalized excitation rows and targets (the online window
+    starts from their tail). ``scaling_rows`` (physical units) widen the input scaling.
+    """
+    ident_cfg = config.identifier
+    spec = ident_cfg.regressor
+    ex_rng, id_rng = rng.spawn(2)
+    u = excitation_voltage(config.excitation, config.dt, ex_rng)
+    y = excitation_data(config.plant, config.dt, u)
+    k = valid_indices(y.size, spec)
+    X = regressor_rows(y, u, k, spec, config.dt)
+    t = regressor_targets(u, k, spec)
+    scaling = fit_scaling(X if scaling_rows is None else np.concatenate([X, scaling_rows]))
+    if config.warm_generations > 0:
+        result = identify(
+            X,
+            t,
+            ident_cfg,
+            id_rng,
+            config.warm_generations,
+            scaling=scaling,
+            snapshot_at=(),
+            callback=None if stop is None else (lambda g, cost: bool(stop())),
+        )
+        ident = Identifier(ident_cfg, scaling, result.state)
+        info = {
+            "generations": len(result.best_cost) - 1,
+            "best_cost": float(result.best_cost[-1]),
+            "rmse": float(math.sqrt(result.best_cost[-1])),
+            "target_std": float(np.std(t)),
+        }
+    else:
+        ident = Identifier.create(ident_cfg, X, t, id_rng, scaling)
+        info = {"generations": 0, "best_cost": float(ident.state.best_cost), "target_std": float(np.std(t))}
+    info["nrmse"] = float(math.sqrt(info["best_cost"]) / (np.std(t) or 1.0))
+    return ident, info, (scaling.apply(X), t)
+
+
+def reference_row_range(reference, spec, dt: float, n: int, chunk: int = 10_000) -> np.ndarray:
+    """Minima and maxima (2, n_inputs) of the controller's query rows of samples 0..n-1.
+
+    The rows are the query rows of the padded reference (zeros before sample 0; outputs only:
+    ``spec`` has no ``u_lags``), built from a fresh reference stream ``chunk`` rows at a time, so
+    a long run never holds all of its reference rows at once.
+    """
+    pad = spec.max_lag + 2
+    lead = spec.lead
+    stream = ReferenceStream(reference, dt)
+    seg = np.zeros(pad)  # yr_h[a0 : a0 + seg.size]; yr_h[pad + j] = yr(j)
+    a0 = 0
+    lo = hi = None
+    for k0 in range(0, n, chunk):
+        k1 = min(n, k0 + chunk)
+        end = pad + k1 + lead  # the block's rows read yr_h up to index end - 1
+        _, yr = stream.next(end - (a0 + seg.size))
+        seg = np.concatenate([seg, yr])
+        block = regressor_rows(seg, seg, np.arange(pad + k0 + lead, end) - a0, spec, dt)
+        bmin, bmax = block.min(axis=0), block.max(axis=0)
+        lo = bmin if lo is None else np.minimum(lo, bmin)
+        hi = bmax if hi is None else np.maximum(hi, bmax)
+        cut = end - spec.max_lag - a0  # the next block reads from index end - max_lag on
+        seg = seg[cut:]
+        a0 += cut
+    return np.stack([lo, hi])
+
+
+def _rescaled_prior(ident: Identifier, base: tuple, window: Window, rows: int) -> tuple:
+    """``base`` (outputs, slopes or None) times the gain that best maps the best chromosome's
+    rules with ``base``'s consequents onto the targets of the newest ``rows`` rows of ``window``
+    (least squares through the origin, limited to [0.1, 10])."""
+    X, t = window.view()
+    newest = window.ages() < rows
+    Xr, tr = X[newest], t[newest]
+    c, w, _, _ = ident.config.decode(ident.state.best_genes)
+    y0, a0 = base
+    if a0 is not None:
+        f = evaluate_linear(c[None], w[None], y0[None], a0[None], Xr)[0]
+    else:
+        f = fuzzy.evaluate_population(c, w, y0, Xr)
+    ff = float(f @ f)
+    if not (ff > 0 and math.isfinite(ff)):
+        return base
+    g = min(10.0, max(0.1, float(tr @ f) / ff))
+    return (g * y0, None if a0 is None else g * a0)
+
+
+class OnlineIdentifier:
+    """The warm-started identifier learning on its sliding window, one :meth:`learn` per sample.
+
+    ``ident``, ``Xe``, ``te`` come from :func:`warm_start`; the window starts full of the tail of
+    the warm-start rows and slides into closed-loop data, so the online GA never fits a handful
+    of rows.
+    """
+
+    def __init__(self, config: LoopConfig, ident: Identifier, Xe: np.ndarray, te: np.ndarray):
+        self.config = config
+        self.spec = spec = config.identifier.regressor
+        self.dt = config.dt
+        self.window = Window(config.window, spec.n_inputs)
+        for x_row, target in zip(Xe[-config.window :], te[-config.window :], strict=True):
+            self.window.push(x_row, target)
+        self.decay = None
+        if config.forgetting > 0:
+            self.decay = np.exp(-config.dt / config.forgetting * np.arange(config.window))
+        self.prior = None
+        if config.ridge_target == "warm" and ident.config.mode == "hybrid":
+            _, _, y0, a0 = ident.config.decode(ident.state.best_genes)
+            self.prior = (y0.copy(), None if a0 is None else a0.copy())
+        self.anchor = None
+        if config.anchor_rows > 0 and ident.config.linear:
+            ia = np.linspace(0, te.size - 1, min(config.anchor_rows, te.size)).round().astype(np.int64)
+            self.anchor = (Xe[ia], te[ia])
+        if config.online_mutation_scale != 1.0:
+            ga = ident.config.ga
+            scale = ga.mutation_scale * config.online_mutation_scale
+            ident.config = replace(ident.config, ga=replace(ga, mutation_scale=scale))
+        self.ident = ident
+        self.detector = ChangeDetector(config.detect, config.dt, filtered=config.measurement_filter > 0)
+        self.detections: list[float] = []
+        self._rescale_base = None  # the prior held at the last detection, while the rescale lasts
+        self._rescale_rows = 0
+        self._rescale_end = -1
+        self._burst = (0, -1)  # first and last samples of the burst after a detection
+        m = config.controller_average
+        self.recent_best = deque(maxlen=m) if m > 1 else None
+
+    @property
+    def scaling(self):
+        return self.ident.scaling
+
+    def learn(self, yf: np.ndarray, uf: np.ndarray, i: int, k: int, ga_rng) -> bool:
+        """Take the row of history index ``i`` (sample ``k``) from the identifier's histories
+        ``yf``, ``uf`` and run the sample's generations; True if they ran."""
+        spec, config = self.spec, self.config
+        row_n = self.ident.scaling.apply(regressor_rows(yf, uf, i, spec, self.dt))
+        target = uf[i - spec.lead]
+        if self.detector.active:
+            innovation = target - self.ident.best_output(row_n)[0]
+            if self.detector.update(innovation, self.ident.state.best_cost):
+                self._on_detection(k)
+        self.window.push(row_n, target)
+        self._update_rescale(k)
+        Xw, tw, weights = self._data()
+        ran = False
+        if Xw.shape[0] >= min(config.window, 4 * spec.n_inputs):
+            b0, b1 = self._burst
+            gens = config.detect.burst_generations if b0 <= k <= b1 else config.generations_per_sample
+            for g in range(gens):
+                self.ident.generation(Xw, tw, ga_rng, moved=(g == 0), weights=weights, prior=self.prior)
+            self._average_prior()
+            ran = True
+        if self.recent_best is not None:
+            self.recent_best.append(self.ident.state.best_genes.copy())
+        return ran
+
+    def _on_detection(self, k: int) -> None:
+        detect = self.config.detect
+        self.window.discount(detect.discount)
+        self.detections.append(k * self.dt)
+        if detect.rescale > 0 and self.prior is not None:
+            self._rescale_base, self._rescale_rows = self.prior, 0
+            self._rescale_end = k + int(round(detect.rescale / self.dt))
+        if detect.burst > 0:
+            start = k + int(round(detect.burst_delay / self.dt))
+            self._burst = (start, start + int(round(detect.burst / self.dt)))
+
+    def _update_rescale(self, k: int) -> None:
+        if self._rescale_base is None:
+            return
+        if k > self._rescale_end:
+            self._rescale_base = None
+            return
+        self._rescale_rows += 1
+        if self._rescale_rows >= 3:
+            self.prior = _rescaled_prior(self.ident, self._rescale_base, self.window, self._rescale_rows)
+
+    def _data(self):
+        """The window's rows, targets and weights (forgetting, discounts, anchor rows)."""
+        window = self.window
+        Xw, tw = window.view()
+        weights = None if self.decay is None else self.decay[window.ages()]
+        own = window.weights()
+        if own is not None:
+            weights = own if weights is None else weights * own
+        if self.anchor is not None:
+            Xw = np.concatenate([Xw, self.anchor[0]])
+            tw = np.concatenate([tw, self.anchor[1]])
+            aw = np.full(self.anchor[1].size, self.config.anchor_weight)
+            weights = np.concatenate([np.ones(tw.size - aw.size) if weights is None else weights, aw])
+        return Xw, tw, weights
+
+    def _average_prior(self) -> None:
+        """The slow exponential average of the best consequents (``prior_time_constant``)."""
+        tc = self.config.prior_time_constant
+        if self.prior is None or tc <= 0 or self._rescale_base is not None:
+            return
+        _, _, yb, ab = self.ident.config.decode(self.ident.state.best_genes)
+        gain = min(1.0, self.dt / tc)
+        p = self.prior
+        self.prior = (p[0] + gain * (yb - p[0]), None if ab is None else p[1] + gain * (ab - p[1]))
+
+    def output(self, xqn: np.ndarray) -> tuple[float, bool]:
+        """The controller's voltage (V) at the normalized query row ``xqn`` and whether no rule
+        fired: the best chromosome's output, or the mean over the last bests."""
+        u, unfired = self.ident.best_output(xqn)
+        if self.recent_best is not None and len(self.recent_best) > 1:
+            u = self.ident.mean_output(np.stack(self.recent_best), xqn)
+        return u, unfired
