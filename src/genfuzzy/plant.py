@@ -24,7 +24,7 @@ import math
 import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass, fields, replace
-from typing import NamedTuple, Protocol
+from typing import NamedTuple, Protocol, runtime_checkable
 
 import numba
 import numpy as np
@@ -721,6 +721,7 @@ class SingleLinkArm:
         )
 
 
+@runtime_checkable
 class Plant(Protocol):
     """What the online loop needs of a plant (:class:`SingleLinkArm` is one).
 

@@ -16,7 +16,7 @@ from pathlib import Path
 from .control import CatchConfig
 from .detect import DetectConfig
 from .genetic import GAConfig
-from .identification import DEFAULT_REGRESSOR, ExcitationConfig, IdentifierConfig, RegressorSpec
+from .identification import DEFAULT_REGRESSOR, ExcitationConfig, IdentifierConfig
 from .loop import PLANT_MAX, Disturbance, LoopConfig
 from .plant import ArmParams
 from .reference import ReferenceConfig
@@ -308,11 +308,11 @@ def load_scenario(path, overrides=()) -> Scenario:
     return scenario_from_mapping(data, name=path.stem)
 
 
-def _plain_rows(cls, prefix: str, limits: dict | None = None, names=None) -> list[dict]:
-    """Rows for a dataclass without setting metadata (its fields' defaults; ranges from ``limits``)."""
+def _plain_rows(obj, prefix: str, limits: dict | None = None, names=None) -> list[dict]:
+    """Rows for a dataclass without setting metadata (the fields of the default ``obj``; ranges
+    from ``limits``)."""
     rows = []
-    obj = cls.default() if hasattr(cls, "default") and callable(cls.default) else cls()
-    for f in fields(cls):
+    for f in fields(obj):
         if f.name.startswith("_") or (names is not None and f.name not in names):
             continue
         value = getattr(obj, f.name)
@@ -332,7 +332,7 @@ def setting_rows() -> list[dict]:
     ]
     rows += [r for r in _rows(LoopConfig) if "." not in r["key"]]
     plant_lim = {f.name: (0, PLANT_MAX, False) for f in fields(ArmParams)}
-    rows += _plain_rows(ArmParams, "plant.", plant_lim)
+    rows += _plain_rows(ArmParams(), "plant.", plant_lim)
     rows += _rows(ReferenceConfig)
     rows.append(
         {
@@ -343,9 +343,9 @@ def setting_rows() -> list[dict]:
             "doc": "",
         }
     )
-    rows += _plain_rows(RegressorSpec, "identifier.", names=_REGRESSOR_KEYS)
+    rows += _plain_rows(DEFAULT_REGRESSOR, "identifier.", names=_REGRESSOR_KEYS)
     rows += _rows(IdentifierConfig) + [r for r in _rows(LoopConfig) if r["key"].startswith("identifier.")]
-    rows += _plain_rows(GAConfig, "ga.", GA_LIMITS)
+    rows += _plain_rows(GAConfig.default(), "ga.", GA_LIMITS)
     rows += _rows(ExcitationConfig, "excitation.")
     for table, names, gains in (
         ("pid", _PID_NAMES, PID_KEYS.values()),
