@@ -1,6 +1,7 @@
 """The report's metrics table, on constructed summaries with known cells."""
 
-from genfuzzy.report import COLUMNS, metrics_table, seed_statistics
+from genfuzzy.metrics import seed_statistics
+from genfuzzy.report import COLUMNS, metrics_table
 
 
 def _row(table: str, name: str) -> list[str]:

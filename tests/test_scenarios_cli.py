@@ -399,7 +399,7 @@ def test_case_figure_draws_each_runs_periods_threshold_and_bound(tmp_path, monke
 def test_suite_report_rebuilds_from_its_summary(tmp_path):
     """write_suite_report: the verdicts, one figure per case and the report from a summary alone;
     rebuilt from the summary.json it wrote, the report is the same, byte for byte."""
-    from genfuzzy.cli import write_suite_report
+    from genfuzzy.report import write_suite_report
     from genfuzzy.scenarios import suite_scenarios
 
     scenarios = suite_scenarios(cases=["mass-5kg", "sine"])

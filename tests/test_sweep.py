@@ -1,4 +1,3 @@
-import argparse
 import json
 import os
 import shutil
@@ -11,8 +10,9 @@ import textwrap
 import pytest
 
 from genfuzzy import sweep
+from genfuzzy.cli import main
 from genfuzzy.experiments import TIMING_KEYS, run_scenario
-from genfuzzy.report import seed_statistics
+from genfuzzy.metrics import over_seeds, seed_statistics
 from genfuzzy.scenarios import apply_overrides, parse_override, scenario_from_mapping
 
 # A scenario of a few seconds (0.5 s a run): 4 s, a mass change at 2 s, two reference periods.
@@ -152,10 +152,8 @@ def test_a_bad_value_fails_before_anything_runs(monkeypatch, tmp_path, capsys):
     # Through the command line: exit code 2, one line, no output directory.
     exp = tmp_path / "experiment.toml"
     exp.write_text(BASE_TOML)
-    parser = sweep.add_arguments(argparse.ArgumentParser())
     out = tmp_path / "out"
-    args = parser.parse_args([str(exp), "--set", "plant.mass=2.0,-1.0", "--out", str(out)])
-    assert sweep.run_from_args(args) == 2
+    assert main(["sweep", str(exp), "--set", "plant.mass=2.0,-1.0", "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert "genfuzzy sweep: error: plant.mass=-1.0,seed=0: plant.mass must be a finite number > 0" in err
     assert not out.exists()
@@ -214,10 +212,10 @@ def test_statistics_against_seed_statistics_and_quantiles(reference):
 
 
 def test_missing_values_count_as_worst():
-    s = sweep._statistics([0.2, None, 0.1])
+    s = over_seeds([0.2, None, 0.1])
     assert (s["n"], s["missing"], s["median"], s["max"], s["worst"]) == (3, 1, 0.15000000000000002, 0.2, None)
-    assert sweep._statistics([0.2, 0.1])["worst"] == 0.2
-    assert sweep._statistics([None])["median"] is None
+    assert over_seeds([0.2, 0.1])["worst"] == 0.2
+    assert over_seeds([None])["median"] is None
 
 
 def test_a_task_is_what_genfuzzy_run_runs(reference):
@@ -321,35 +319,44 @@ def test_an_exception_in_a_task_is_recorded_and_run_again(monkeypatch, tmp_path)
 
 
 # ------------------------------------------------------------------------------- command line
-def test_command_line(reference, tmp_path):
+def test_command_line(reference, tmp_path, capsys):
     exp = tmp_path / "experiment.toml"
     exp.write_text(BASE_TOML)
-    parser = sweep.add_arguments(argparse.ArgumentParser())
-    argv = [str(exp), "--seeds", "0:3", "--set", GRID[0], "--workers", "1", "--out", str(tmp_path / "o")]
-    lines = []
-    rc = sweep.run_from_args(parser.parse_args(argv), print_fn=lambda *a, **k: lines.append(" ".join(a)))
+    argv = [
+        "sweep",
+        str(exp),
+        "--seeds",
+        "0:3",
+        "--set",
+        GRID[0],
+        "--workers",
+        "1",
+        "--out",
+        str(tmp_path / "o"),
+    ]
+    rc = main(argv)
+    lines = capsys.readouterr().out.splitlines()
     assert rc == 0
     assert lines[0] == "6 tasks (2 combination(s) x 3 seed(s)) on 1 local worker(s)"
     assert lines[1].startswith("[1/6] disturbance.0.mass=1.0,seed=0-2c26213e: complete, rmse_final ")
     assert lines[-1].startswith("6/6 tasks finished, 0 failed;")
     agg = json.loads((tmp_path / "o" / "sweep.json").read_text())
     assert sweep.without_timing(agg) == sweep.without_timing(reference[1])
-    errors = []
-    assert sweep.run_from_args(parser.parse_args(argv), print_fn=lambda *a, **k: errors.append(a[0])) == 2
+    assert main(argv) == 2
+    errors = capsys.readouterr().err.splitlines()
     assert "--resume" in errors[0]
-    assert sweep.run_from_args(parser.parse_args([*argv, "--resume"]), print_fn=lambda *a, **k: None) == 0
+    assert main([*argv, "--resume"]) == 0
 
 
 def test_sigint_stops_cleanly_and_resume_completes(reference, tmp_path):
     exp = tmp_path / "experiment.toml"
     exp.write_text(BASE_TOML)
     out = tmp_path / "o"
-    argv = [str(exp), "--seeds", "0:3", "--set", GRID[0], "--workers", "2", "--out", str(out)]
+    argv = ["sweep", str(exp), "--seeds", "0:3", "--set", GRID[0], "--workers", "2", "--out", str(out)]
     script = textwrap.dedent(f"""
-        import argparse, sys
-        from genfuzzy import sweep
-        parser = sweep.add_arguments(argparse.ArgumentParser())
-        sys.exit(sweep.run_from_args(parser.parse_args({argv!r})))
+        import sys
+        from genfuzzy.cli import main
+        sys.exit(main({argv!r}))
     """)
     # Its own process group, signalled as a terminal's Ctrl-C signals the whole group.
     proc = subprocess.Popen(

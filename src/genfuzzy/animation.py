@@ -1,20 +1,19 @@
 """An animation of a run: the arm swinging, the reference pose as a ghost, the voltage beside it.
 
 Reads the time series a run writes (``<name>.csv``) and writes a GIF (Pillow, which matplotlib
-already needs) or an MP4 (when ffmpeg is on the PATH). The angle is measured from the downward
-vertical, so the tip of a link of length d is at (d sin theta, -d cos theta).
+already needs) or an MP4 (when ffmpeg is on the PATH). The figure is a
+:class:`matplotlib.figure.Figure` without pyplot: it renders headless and leaves the caller's
+backend as it was. The angle is measured from the downward vertical, so the tip of a link of
+length d is at (d sin theta, -d cos theta).
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib import animation  # noqa: E402
+import numpy as np
+from matplotlib import animation
+from matplotlib.figure import Figure
 
 __all__ = ["read_timeseries", "animate_run"]
 
@@ -63,7 +62,8 @@ def animate_run(csv_path, out_path, *, max_frames: int = 300, fps: int = 15, len
     step = max(1, int(np.ceil(t.size / max_frames)))
     idx = np.arange(0, t.size, step)
 
-    fig, (ax_arm, ax_u) = plt.subplots(1, 2, figsize=(9, 4), gridspec_kw={"width_ratios": [1, 1.4]})
+    fig = Figure(figsize=(9, 4))
+    ax_arm, ax_u = fig.subplots(1, 2, width_ratios=[1, 1.4])
     lim = 1.25 * length
     ax_arm.set_xlim(-lim, lim)
     ax_arm.set_ylim(-lim, lim)
@@ -99,9 +99,7 @@ def animate_run(csv_path, out_path, *, max_frames: int = 300, fps: int = 15, len
         writer = animation.PillowWriter(fps=fps)
     else:
         if not animation.writers.is_available("ffmpeg"):
-            plt.close(fig)
             raise ValueError("MP4 needs ffmpeg on the PATH; write a .gif instead")
         writer = animation.FFMpegWriter(fps=fps)
     anim.save(out_path, writer=writer)
-    plt.close(fig)
     return {"frames": int(idx.size), "samples_per_frame": step, "path": str(out_path)}

@@ -1,8 +1,8 @@
-"""The ``genfuzzy`` command: all printing lives here.
+"""The ``genfuzzy`` command line: argument parsing and every line the package prints.
 
-Invalid settings are rejected before anything runs, with one line naming the setting and what is
-allowed, and exit code 2. SIGINT and SIGTERM stop a run cleanly: everything produced so far is
-written and ``summary.json`` says ``"complete": false``.
+Each command checks its settings before anything runs: a bad one is one line on stderr naming the
+setting and what is allowed, and exit code 2. SIGINT and SIGTERM stop a run cleanly: everything
+produced so far is written and ``summary.json`` says ``"complete": false``.
 """
 
 from __future__ import annotations
@@ -13,13 +13,18 @@ import dataclasses
 import os
 import signal
 import sys
+import textwrap
+import threading
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["main"]
+from . import __version__
+from .metrics import SUMMARY_KEYS
+
+__all__ = ["main", "build_parser"]
 
 
 class UsageError(ValueError):
@@ -86,6 +91,20 @@ def _parse_seeds(text: str) -> list[int]:
         raise UsageError(str(exc)) from None
 
 
+def _scenario_set(make, args, *, extra=(), **kwargs) -> dict:
+    """``make(quick=args.quick, base=<the --set overrides>, **kwargs)``: a named scenario set,
+    with a bad setting as a UsageError; ``--workers`` checked too."""
+    from .scenarios import apply_overrides
+
+    try:
+        scenarios = make(quick=args.quick, base=apply_overrides({}, [*args.set, *extra]), **kwargs)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    if args.workers < 1 or args.workers > 64:
+        raise UsageError(f"--workers must be in [1, 64], got {args.workers}")
+    return scenarios
+
+
 # ---------------------------------------------------------------------------------------- plant
 def _cmd_plant(args) -> int:
     from .plant import PlantDivergenceError, SingleLinkArm
@@ -98,10 +117,10 @@ def _cmd_plant(args) -> int:
     unknown = set(data) - {"plant"}
     if unknown:
         raise UsageError(f"plant: only plant.<field> settings are allowed, got {sorted(unknown)}")
-    from .scenarios import _plant
+    from .scenarios import plant_from_mapping
 
     try:
-        params = _plant(data.get("plant", {}), "plant")
+        params = plant_from_mapping(data.get("plant", {}), "plant")
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     if not (args.dt > 0 and np.isfinite(args.dt)):
@@ -282,19 +301,15 @@ def _run_one(payload):
 _MAIN_PID = os.getpid()
 
 
+#: The console table's columns: the summary metrics but the p99 (it is in summary.json and report.md).
+_TABLE_KEYS = tuple(k for k in SUMMARY_KEYS if k != "sample_ms_p99")
+
+
 def _print_summary_table(summaries: dict) -> None:
-    cols = (
-        "rmse_nominal",
-        "rmse_after_change",
-        "rmse_final",
-        "recovery_time_s",
-        "max_abs_voltage",
-        "ms_per_sample",
-    )
-    print(f"{'scenario':<22}" + "".join(f"{c:>19}" for c in cols) + "   status")
+    print(f"{'scenario':<22}" + "".join(f"{c:>19}" for c in _TABLE_KEYS) + "   status")
     for name, s in summaries.items():
         cells = []
-        for c in cols:
+        for c in _TABLE_KEYS:
             v = s.get(c)
             cells.append(f"{'-' if v is None else format(v, '.4g'):>19}")
         print(f"{name:<22}" + "".join(cells) + f"   {s.get('status')}")
@@ -334,16 +349,10 @@ def _cmd_paper(args) -> int:
     from .experiments import identification_experiment, write_identification, write_json
     from .identification import IdentifierConfig
     from .report import write_paper_report
-    from .scenarios import apply_overrides, paper_scenarios
+    from .scenarios import paper_scenarios
 
     seeds = _parse_seeds(args.seeds) if args.seeds else [args.seed]
-    try:
-        base = apply_overrides({}, args.set)
-        scenarios = paper_scenarios(quick=args.quick, base=base)
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
-    if args.workers < 1 or args.workers > 64:
-        raise UsageError(f"--workers must be in [1, 64], got {args.workers}")
+    scenarios = _scenario_set(paper_scenarios, args)
     gens = args.generations if args.generations is not None else (60 if args.quick else 1800)
     if gens < 1:
         raise UsageError(f"--generations must be >= 1, got {gens}")
@@ -383,24 +392,18 @@ def _cmd_paper(args) -> int:
     if stop():
         data["reason"] = stop()
     write_json(out / "summary.json", data)
-    write_paper_report(out, data, scenarios, seeds)
+    write_paper_report(out, data, seeds)
     _print_summary_table(data["scenarios"])
     print(f"total {data['seconds']:.1f} s; wrote {out}/report.md")
     return 0 if data["complete"] else (stop.exit_code if stop() else 1)
 
 
 def _cmd_compare(args) -> int:
-    from .experiments import run_scenario, write_json
-    from .plots import plot_overlay
-    from .report import metrics_table
-    from .scenarios import apply_overrides, compare_scenarios
+    from .experiments import compare_figures, run_scenario, write_json
+    from .report import write_compare_report
+    from .scenarios import compare_scenarios
 
-    try:
-        scenarios = compare_scenarios(quick=args.quick, base=apply_overrides({}, args.set))
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
-    if args.workers < 1 or args.workers > 64:
-        raise UsageError(f"--workers must be in [1, 64], got {args.workers}")
+    scenarios = _scenario_set(compare_scenarios, args)
     out = _prepare_out(args.out)
     stop = _Stop().install()
     started = time.perf_counter()
@@ -424,28 +427,11 @@ def _cmd_compare(args) -> int:
                 results[key] = res
                 data["scenarios"][scenarios[key].name] = summary
                 write_json(out / "summary.json", data)
-    for mass in sorted({m for m, _ in scenarios}):
-        runs = {v: results[(m, v)] for (m, v) in scenarios if m == mass and (m, v) in results}
-        if runs:
-            sc = scenarios[(mass, "genfuzzy")]
-            plot_overlay(
-                runs,
-                out / f"compare-mass-{mass:g}kg.png",
-                title=f"2 kg -> {mass:g} kg at t = {sc.loop.disturbances[0].time:g} s",
-                disturbances=sc.loop.disturbances,
-            )
+    compare_figures(out, scenarios, results)
     data["seconds"] = time.perf_counter() - started
     data["complete"] = len(data["scenarios"]) == len(items) and not stop()
     write_json(out / "summary.json", data)
-    lines = [
-        "# genfuzzy compare: baselines through the same loop and metrics",
-        "",
-        metrics_table(data["scenarios"]),
-        "",
-    ]
-    for mass in sorted({m for m, _ in scenarios}):
-        lines.append(f"![mass {mass:g} kg](compare-mass-{mass:g}kg.png)")
-    (out / "report.md").write_text("\n".join(lines) + "\n")
+    write_compare_report(out, data, sorted({m for m, _ in scenarios}))
     _print_summary_table(data["scenarios"])
     print(f"total {data['seconds']:.1f} s; wrote {out}/report.md")
     return 0 if data["complete"] else 1
@@ -464,110 +450,15 @@ def _cmd_animate(args) -> int:
     return 0
 
 
-def write_suite_report(out: Path, data: dict, scenarios: dict) -> list[str]:
-    """The suite's verdicts into ``data["cases"]``, a period-RMSE figure per case
-    (``<case>.png``), ``summary.json`` and ``report.md`` in ``out``; returns the report's lines.
-
-    ``data``: the suite's summary (``seeds``, ``scenarios`` and ``exact_inverse`` by run name),
-    so a report can be rebuilt from a ``summary.json`` and the suite's scenarios alone."""
-    from .experiments import write_json
-    from .plots import plot_case_periods
-    from .report import metrics_table, seed_statistics
-    from .scenarios import suite_verdict
-
-    seeds = data["seeds"]
-    lines = [
-        "# genfuzzy suite: how far the controller generalizes",
-        "",
-        f"Seeds {seeds}. Target: recovery within 3 reference periods to a final RMSE of at most "
-        "0.05 rad with noise, 0.03 rad without. Every case is listed, passing or not. The "
-        "exact-model inverse (equation (1) with the true parameters, a pure feedforward: the bound "
-        "of the comparison) is run once per case through the same scenario, measured by the same "
-        "metrics; it is not judged.",
-        "",
-        "| case | RMSE final median / worst | recovery (s) median / worst | seeds passing | "
-        "exact-model inverse: final, recovery (s) | why not |",
-        "|---|---|---|---|---|---|",
-    ]
-    data["cases"] = {}
-    final = seed_statistics(data["scenarios"], "rmse_final")
-    rec = seed_statistics(data["scenarios"], "recovery_time_s")
-    figures = []
-    for name, sc in scenarios.items():
-        bound = data["exact_inverse"].get(f"{name}@exact-inverse")
-        runs = {
-            s: data["scenarios"][f"{name}@seed{s}"] for s in seeds if f"{name}@seed{s}" in data["scenarios"]
-        }
-        verdicts = [(s, *suite_verdict(name, summary, sc, bound=bound)) for s, summary in runs.items()]
-        passing = sum(v[1] for v in verdicts)
-        why = "; ".join(f"seed {s}: {reason}" for s, ok, reason in verdicts if not ok)
-        data["cases"][name] = {
-            "passing": passing,
-            "runs": len(verdicts),
-            "reasons": why,
-            "rmse_final": final.get(name),
-            "recovery_time_s": rec.get(name),
-        }
-        f, r = final.get(name, {}), rec.get(name, {})
-        if bound is not None:
-            data["cases"][name]["exact_inverse"] = {
-                "rmse_final": bound.get("rmse_final"),
-                "recovery_time_s": bound.get("recovery_time_s"),
-                "status": bound.get("status"),
-            }
-        if runs:
-            plot_case_periods(
-                {f"seed {s}" + ("" if ok else ", fails"): runs[s] for s, ok, _ in verdicts},
-                out / f"{name}.png",
-                title=f"{name}: {passing} of {len(verdicts)} seeds pass",
-                period=sc.loop.reference.period,
-                disturbances=sc.loop.disturbances,
-                bound=bound,
-            )
-            figures.append(name)
-
-        def fmt(v):
-            return "never" if v is None else f"{v:.3g}"
-
-        exact_cell = (
-            "-" if bound is None else f"{fmt(bound.get('rmse_final'))}, {fmt(bound.get('recovery_time_s'))}"
-        )
-        lines.append(
-            f"| {name} | {fmt(f.get('median'))} / {fmt(f.get('worst'))} | {fmt(r.get('median'))} / "
-            f"{fmt(r.get('worst'))} | {passing} of {len(verdicts)} | {exact_cell} | {why or '-'} |"
-        )
-    lines += ["", "## Every case: RMSE per reference period", ""]
-    lines += [
-        "Each run's tracking RMSE over every reference period beside its recovery threshold (twice "
-        "its nominal RMSE, dashed) and the exact-model inverse's (black); a run recovers in time "
-        "when every period ending after the grey line is below its dashed line.",
-        "",
-    ]
-    lines += [f"![{name}]({name}.png)" for name in figures]
-    lines += ["", "## Every run", "", metrics_table(data["scenarios"]), ""]
-    for name in scenarios:
-        for s in seeds:
-            key = f"{name}@seed{s}"
-            if (out / f"{key}.png").exists():
-                lines.append(f"![{key}]({key}.png)")
-    write_json(out / "summary.json", data)
-    (out / "report.md").write_text("\n".join(lines) + "\n")
-    return lines
-
-
 def _cmd_suite(args) -> int:
-    from .scenarios import SUITE_CASES, apply_overrides, suite_scenarios
+    from .report import write_suite_report
+    from .scenarios import SUITE_CASES, suite_scenarios
 
     seeds = _parse_seeds(args.seeds)
     cases = None if not args.cases else args.cases.split(",")
     if cases is not None and not set(cases) <= set(SUITE_CASES):
         raise UsageError(f"--cases must name cases from {', '.join(SUITE_CASES)}, got {args.cases!r}")
-    try:
-        scenarios = suite_scenarios(quick=args.quick, base=apply_overrides({}, args.set), cases=cases)
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
-    if args.workers < 1 or args.workers > 64:
-        raise UsageError(f"--workers must be in [1, 64], got {args.workers}")
+    scenarios = _scenario_set(suite_scenarios, args, cases=cases)
     out = _prepare_out(args.out)
     stop = _Stop().install()
     started = time.perf_counter()
@@ -581,9 +472,7 @@ def _cmd_suite(args) -> int:
     # it reads no measurement, so that run is the bound of every seed.
     bounds = []
     if all(sc.loop.controller == "fuzzy" for sc in scenarios.values()):
-        exact = suite_scenarios(
-            quick=args.quick, base=apply_overrides({}, [*args.set, "controller=exact"]), cases=cases
-        )
+        exact = _scenario_set(suite_scenarios, args, extra=["controller=exact"], cases=cases)
         bounds = [
             dataclasses.replace(sc, name=f"{name}@exact-inverse", seed=seeds[0]) for name, sc in exact.items()
         ]
@@ -611,19 +500,156 @@ def _run_one_result(scenario):
     return run_scenario(scenario, None, figures=False)
 
 
-# ----------------------------------------------------------------------------------------- main
+# ---------------------------------------------------------------------------------------- sweep
+def _sweep_tasks(args):
+    """The sweep's tasks, its seeds and the tasks still to run, every setting checked."""
+    from . import sweep
+
+    try:
+        base = sweep.read_experiment(args.experiment)
+        seeds = _parse_seeds(args.seeds) if args.seeds else [base.get("seed", 0)]
+        grid = sweep.parse_grid(args.set)
+        tasks = sweep.expand_tasks(base, seeds, grid, name=Path(args.experiment).stem)
+        if not 1 <= args.workers <= 64:
+            raise ValueError(f"--workers must be in [1, 64], got {args.workers}")
+        todo = sweep.prepare_sweep(
+            tasks, args.out, workers=args.workers, scheduler=args.scheduler, resume=args.resume
+        )
+    except (ValueError, ImportError) as exc:
+        raise UsageError(str(exc)) from None
+    return tasks, seeds, todo
+
+
+def _sweep_cell(v) -> str:
+    return "-" if v is None else f"{v:.4g}"
+
+
+def _cmd_sweep(args) -> int:
+    """Exit code 0 when every task finished (failed runs are results, listed in ``sweep.md``), 1
+    when a task raised an exception, 2 for a bad argument (nothing has run), 130 when stopped by
+    SIGINT or SIGTERM (``--resume`` continues)."""
+    from .sweep import run_sweep
+
+    tasks, seeds, todo = _sweep_tasks(args)
+    reason = []
+
+    def handler(signum, frame):
+        if not reason:
+            reason.append(f"interrupted by {signal.Signals(signum).name}")
+            print("stopping: no new tasks; finished ones are kept (--resume continues)", file=sys.stderr)
+
+    in_main = threading.current_thread() is threading.main_thread()
+    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)} if in_main else {}
+
+    def progress(record, done, total):
+        s = record["summary"]
+        print(
+            f"[{done}/{total}] {record['id']}: {s['status']}, rmse_final {_sweep_cell(s.get('rmse_final'))}",
+            flush=True,
+        )
+
+    where = f"the Dask scheduler {args.scheduler}" if args.scheduler else f"{args.workers} local worker(s)"
+    done = len(tasks) - len(todo)
+    print(
+        f"{len(tasks)} tasks ({len(tasks) // len(seeds)} combination(s) x {len(seeds)} seed(s)"
+        + (f", {done} already done" if done else "")
+        + f") on {where}",
+        flush=True,
+    )
+    try:
+        agg = run_sweep(
+            tasks,
+            args.out,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            resume=args.resume,
+            stop=lambda: reason[0] if reason else "",
+            progress=progress,
+        )
+    except (ValueError, ImportError) as exc:
+        raise UsageError(str(exc)) from None
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+    run = agg["run"]
+    tpm = run["tasks_per_minute"]
+    print(
+        f"{agg['finished']}/{agg['tasks']} tasks finished, {agg['failures']} failed; "
+        f"{run['wall_seconds']:.1f} s"
+        + (f", {tpm:.1f} tasks/min" if tpm else "")
+        + f"; wrote {Path(args.out) / 'sweep.md'}"
+        + ("" if agg["complete"] else f" (incomplete: {agg.get('reason')})")
+    )
+    if reason:
+        return 130
+    if any(f["status"] == "error" for c in agg["combinations"] for f in c["failed"]):
+        return 1
+    return 0 if agg["complete"] else 1
+
+
+# ------------------------------------------------------------------------------------- the parser
+_DESCRIPTION = """\
+genfuzzy: genetic-fuzzy inverse identification and online inverse control of
+a single-link robot arm, after A. A. Ali and E. A. Abd (2005), reproduced and
+extended.
+
+A genetic algorithm tunes a fuzzy model of the arm's inverse (the voltage from
+the angles); online, the model keeps learning every sample, drives the arm
+along a reference model's output and recovers when the load changes. Each
+command writes its results (time series, figures, summary.json, report.md) to
+the directory given with --out; `genfuzzy COMMAND --help` describes one."""
+
+_EPILOG = """\
+examples:
+  genfuzzy paper --out results            the paper's experiments, report.md
+  genfuzzy run experiment.toml --out run  one scenario file (TOML)
+  genfuzzy identify --out ident           the offline identification alone
+
+exit codes: 0 done; 1 a run did not complete (diverged, or a task failed);
+2 a bad setting or argument (nothing ran); 130 or 143 stopped by SIGINT
+(Ctrl-C) or SIGTERM, with what was made so far written."""
+
 _VIEWS_HELP = (
     "also write, per run, the membership functions after the warm start, before each load change "
     "and at the end (<name>-rules.png, .json), the rules' firing over the run (<name>-firing.png) "
     "and the identifier's cost per sample (<name>-identifier-cost.png)"
 )
+_SET_HELP = (
+    "override a scenario setting (repeatable), in TOML syntax: plant.mass=3.0, "
+    'reference.shape="sine", disturbance.0.time=40'
+)
+_WORKERS_HELP = "runs at a time, each in its own process (1 to 64; 1: in this process)"
+_DEFAULT_WORKERS = min(2, os.cpu_count() or 1)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="genfuzzy", description=__doc__.splitlines()[0])
-    sub = p.add_subparsers(dest="command", required=True)
+def _command(sub, name: str, summary: str, description: str, epilog: str, func):
+    """A subcommand's parser: its one-line summary, a description (wrapped here: the formatter
+    keeps the epilog's examples as written) and an epilog of examples."""
+    sp = sub.add_parser(
+        name,
+        help=summary,
+        description=textwrap.fill(description, width=79, break_on_hyphens=False),
+        epilog=epilog,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    sp.set_defaults(func=func)
+    return sp
 
-    sp = sub.add_parser("plant", help="simulate the arm for a voltage profile (CSV in, CSV out)")
+
+def _add_plant(sub) -> None:
+    sp = _command(
+        sub,
+        "plant",
+        "simulate the arm for a voltage profile (CSV in, CSV out)",
+        "Simulate the arm (Table I's parameters unless --set) for a piecewise-constant voltage and "
+        "write its state every sample.",
+        "examples:\n"
+        "  genfuzzy plant volts.csv states.csv\n"
+        "  genfuzzy plant volts.csv states.csv --dt 0.01 --set plant.mass=3\n\n"
+        "exit codes: 0 done; 1 the arm diverged (the samples up to it are written);\n"
+        "2 bad input.",
+        _cmd_plant,
+    )
     sp.add_argument(
         "input", help="CSV with columns time (s), voltage (V); each voltage holds until the next row"
     )
@@ -631,71 +657,227 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--dt", type=float, default=0.05, help="sample time (s), default 0.05")
     sp.add_argument("--duration", type=float, default=None, help="s, default: the last time in the input")
     sp.add_argument("--voltage-limit", type=float, default=None, help="saturation (V), default none")
-    sp.add_argument("--set", action="append", default=[], metavar="plant.FIELD=VALUE")
-    sp.set_defaults(func=_cmd_plant)
-
-    sp = sub.add_parser("identify", help="offline inverse identification (the paper's Figs. 6-9)")
-    sp.add_argument("--out", required=True)
-    sp.add_argument("--generations", type=int, default=1800)
-    sp.add_argument("--seed", type=int, default=0)
-    sp.add_argument("--preset", default="default", help="default or paper")
-    sp.add_argument("--mode", choices=("ga", "hybrid"), default=None, help="override the preset's mode")
-    sp.add_argument("--rules", type=int, default=None)
-    sp.set_defaults(func=_cmd_identify)
-
-    sp = sub.add_parser(
-        "run",
-        help="run a scenario file (TOML); the time series streams to DIR/<name>.csv as the run goes",
+    sp.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="plant.FIELD=VALUE",
+        help="an arm parameter (repeatable), e.g. plant.mass=3 (kg) or plant.friction=0.5",
     )
-    sp.add_argument("scenario")
-    sp.add_argument("--out", required=True)
-    sp.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
-    sp.add_argument("--views", action="store_true", help=_VIEWS_HELP)
-    sp.set_defaults(func=_cmd_run)
 
-    sp = sub.add_parser("paper", help="reproduce the paper's experiments (Figs. 6-16) with our defaults")
-    sp.add_argument("--out", required=True)
-    sp.add_argument("--quick", action="store_true", help="short runs for tests")
-    sp.add_argument("--seed", type=int, default=0)
+
+def _add_identify(sub) -> None:
+    sp = _command(
+        sub,
+        "identify",
+        "offline inverse identification (the paper's Figs. 6-9)",
+        "Fit the fuzzy inverse model to excitation data of the arm and validate it on fresh data: "
+        "figures after 5, 20 and the last generation, the cost per generation, the model "
+        "(identification-model.json) and summary.json.",
+        "examples:\n"
+        "  genfuzzy identify --out ident\n"
+        "  genfuzzy identify --out ident-paper --preset paper --generations 600 --seed 1",
+        _cmd_identify,
+    )
+    sp.add_argument("--out", required=True, help="output directory (created if missing)")
+    sp.add_argument(
+        "--generations", type=int, default=1800, help="GA generations (1 to 1000000), default 1800"
+    )
+    sp.add_argument("--seed", type=int, default=0, help="random seed (>= 0), default 0")
+    sp.add_argument(
+        "--preset", default="default", help="default (genfuzzy's configuration) or paper (the paper's)"
+    )
+    sp.add_argument(
+        "--mode",
+        choices=("ga", "hybrid"),
+        default=None,
+        help="override the preset's mode: ga (the GA tunes every gene) or hybrid (least squares "
+        "for the rule outputs)",
+    )
+    sp.add_argument(
+        "--rules", type=int, default=None, help="number of rules (1 to 2000), default the preset's"
+    )
+
+
+def _add_run(sub) -> None:
+    sp = _command(
+        sub,
+        "run",
+        "run a scenario file (TOML); the time series streams to DIR/<name>.csv as the run goes",
+        "Run one scenario file: the online identify-and-control loop with its load changes, "
+        "noise and reference. Writes <name>.csv (every sample, as the run goes), figures, "
+        "summary.json and report.md.",
+        "examples:\n"
+        "  genfuzzy run experiment.toml --out run\n"
+        "  genfuzzy run experiment.toml --out heavy --set plant.mass=3.0 --views",
+        _cmd_run,
+    )
+    sp.add_argument("scenario", help="scenario file (TOML); the run is named after the file")
+    sp.add_argument("--out", required=True, help="output directory (created if missing)")
+    sp.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help=_SET_HELP)
+    sp.add_argument("--views", action="store_true", help=_VIEWS_HELP)
+
+
+def _add_paper(sub) -> None:
+    sp = _command(
+        sub,
+        "paper",
+        "reproduce the paper's experiments (Figs. 6-16) with our defaults",
+        "The paper's experiments with genfuzzy's defaults: identification with the default and the "
+        "paper's configuration (Figs. 6-9), then the online runs: nominal, the mass changing from "
+        "2 kg to 3, 4 and 1 kg, each also with the identifier frozen (Figs. 10-16). Writes "
+        "report.md, figures, time series and summary.json.",
+        "examples:\n"
+        "  genfuzzy paper --out results\n"
+        "  genfuzzy paper --out results --seeds 0:5 --workers 2\n"
+        "  genfuzzy paper --quick --out quick",
+        _cmd_paper,
+    )
+    sp.add_argument("--out", required=True, help="output directory (created if missing)")
+    sp.add_argument(
+        "--quick", action="store_true", help="short runs (60 s, 60 generations) for tests and a first look"
+    )
+    sp.add_argument("--seed", type=int, default=0, help="the seed of a single-seed run, default 0")
     sp.add_argument("--seeds", default=None, help="START:STOP or a list: several seeds, median and worst")
     sp.add_argument("--generations", type=int, default=None, help="identification generations (1800)")
-    sp.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
-    sp.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    sp.add_argument("--workers", type=int, default=_DEFAULT_WORKERS, help=_WORKERS_HELP)
+    sp.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help=_SET_HELP)
     sp.add_argument("--views", action="store_true", help=_VIEWS_HELP)
-    sp.set_defaults(func=_cmd_paper)
 
-    sp = sub.add_parser("compare", help="genfuzzy against PID, frozen, paper preset and exact inverse")
-    sp.add_argument("--out", required=True)
-    sp.add_argument("--quick", action="store_true")
-    sp.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
-    sp.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
-    sp.set_defaults(func=_cmd_compare)
 
-    sp = sub.add_parser("suite", help="generalization suite: masses, friction, noise, references, dt")
-    sp.add_argument("--out", required=True)
-    sp.add_argument("--quick", action="store_true")
-    sp.add_argument("--seeds", default="0:3")
+def _add_compare(sub) -> None:
+    sp = _command(
+        sub,
+        "compare",
+        "genfuzzy against PID, frozen, paper preset and exact inverse",
+        "Baselines through the same loop and metrics, for the mass changing from 2 kg to 3, 4 and "
+        "1 kg: genfuzzy's default, the paper's configuration, the frozen identifier, a PID tuned "
+        "at 2 kg and the exact-model inverse. Writes an overlay figure per mass and report.md.",
+        "examples:\n  genfuzzy compare --out compare\n  genfuzzy compare --quick --out compare-quick",
+        _cmd_compare,
+    )
+    sp.add_argument("--out", required=True, help="output directory (created if missing)")
+    sp.add_argument("--quick", action="store_true", help="short runs (60 s) for tests and a first look")
+    sp.add_argument("--workers", type=int, default=_DEFAULT_WORKERS, help=_WORKERS_HELP)
+    sp.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help=_SET_HELP)
+
+
+def _add_suite(sub) -> None:
+    sp = _command(
+        sub,
+        "suite",
+        "generalization suite: masses, friction, noise, references, dt",
+        "How far the controller generalizes: each case (masses 0.5-5 kg, friction halved and "
+        "doubled, measurement noise, other references, another sample time) over several seeds, "
+        "judged against recovery within 3 reference periods to a final RMSE of 0.03 rad (0.05 with "
+        "noise), beside the exact-model inverse's run of the same case.",
+        "examples:\n"
+        "  genfuzzy suite --out suite --seeds 0:5\n"
+        "  genfuzzy suite --out suite-mass --cases mass-0.5kg,mass-5kg --quick",
+        _cmd_suite,
+    )
+    sp.add_argument("--out", required=True, help="output directory (created if missing)")
+    sp.add_argument("--quick", action="store_true", help="runs a sixth as long, for tests")
+    sp.add_argument("--seeds", default="0:3", help="START:STOP (STOP excluded) or a comma list, default 0:3")
     sp.add_argument("--cases", default=None, help="comma list of case names (default: all)")
-    sp.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
-    sp.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
-    sp.set_defaults(func=_cmd_suite)
+    sp.add_argument("--workers", type=int, default=_DEFAULT_WORKERS, help=_WORKERS_HELP)
+    sp.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help=_SET_HELP)
 
-    sp = sub.add_parser("animate", help="animate a run's time series (GIF or MP4)")
+
+def _add_animate(sub) -> None:
+    sp = _command(
+        sub,
+        "animate",
+        "animate a run's time series (GIF or MP4)",
+        "Draw the arm swinging with the reference pose as a ghost and the voltage beside it.",
+        "examples:\n"
+        "  genfuzzy animate run/experiment.csv arm.gif\n"
+        "  genfuzzy animate run/experiment.csv arm.mp4 --max-frames 600 --fps 30",
+        _cmd_animate,
+    )
     sp.add_argument("timeseries", help="a run's <name>.csv")
     sp.add_argument("output", help=".gif (or .mp4 with ffmpeg)")
-    sp.add_argument("--max-frames", type=int, default=300)
-    sp.add_argument("--fps", type=int, default=15)
-    sp.set_defaults(func=_cmd_animate)
+    sp.add_argument(
+        "--max-frames", type=int, default=300, help="at most this many frames (>= 2), equally spaced in time"
+    )
+    sp.add_argument("--fps", type=int, default=15, help="frames per second of the file (1 to 60)")
 
-    from . import sweep
 
-    sp = sub.add_parser("sweep", help="seeds x --set grid, local pool or Dask, resumable")
-    sweep.add_arguments(sp)
-    sp.set_defaults(func=sweep.run_from_args)
+def _add_sweep(sub) -> None:
+    sp = _command(
+        sub,
+        "sweep",
+        "seeds x --set grid, local pool or Dask, resumable",
+        "Run one scenario file for every seed and every combination of the --set values; each "
+        "finished task is kept in DIR/tasks/, so --resume continues a stopped sweep. Writes, per "
+        "combination over seeds, sweep.json, sweep.md and sweep.png.",
+        "examples:\n"
+        "  genfuzzy sweep experiment.toml --seeds 0:10 --set plant.mass=2.0,3.0 --out sw\n"
+        "  genfuzzy sweep experiment.toml --seeds 0:100 --out big \\\n"
+        "      --scheduler tcp://10.0.0.5:8786 --resume\n\n"
+        "exit codes: 0 every task finished (a diverged run is a result); 1 a task\n"
+        "raised an exception; 2 a bad argument (nothing ran); 130 stopped by SIGINT\n"
+        "or SIGTERM (--resume continues).",
+        _cmd_sweep,
+    )
+    sp.add_argument("experiment", help="scenario TOML file: the base of every task")
+    sp.add_argument(
+        "--seeds", default=None, help="START:STOP (STOP excluded) or a comma list; default: the file's seed"
+    )
+    sp.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=V1,V2",
+        help="a grid setting: every combination of the values of every --set is run "
+        "for every seed (values in TOML syntax, e.g. plant.mass=2.0,3.0)",
+    )
+    sp.add_argument(
+        "--workers",
+        type=int,
+        default=_DEFAULT_WORKERS,
+        help="local worker processes (1: in this process); ignored with --scheduler",
+    )
+    sp.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="tcp://HOST:PORT",
+        help="run on this Dask scheduler (needs genfuzzy[dask]) instead of locally",
+    )
+    sp.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue a sweep in --out: run only the tasks without a finished file",
+    )
+    sp.add_argument("--out", required=True, help="output directory")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``genfuzzy`` argument parser: one subcommand per experiment."""
+    p = argparse.ArgumentParser(
+        prog="genfuzzy",
+        description=_DESCRIPTION,
+        epilog=_EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--version", action="version", version=f"genfuzzy {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for add in (
+        _add_plant,
+        _add_identify,
+        _add_run,
+        _add_paper,
+        _add_compare,
+        _add_suite,
+        _add_animate,
+        _add_sweep,
+    ):
+        add(sub)
     return p
 
 
 def main(argv=None) -> int:
+    """Run ``genfuzzy`` with ``argv`` (default: the process's arguments); returns the exit code."""
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

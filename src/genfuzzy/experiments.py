@@ -24,7 +24,6 @@ from .identification import (
     regressor_rows,
     regressor_targets,
     valid_indices,
-    wrap_angle,
 )
 from .loop import (
     SAMPLE_TIME_KEYS,
@@ -34,9 +33,10 @@ from .loop import (
     excitation_voltage,
     run_online,
 )
+from .metrics import TRACKING_KEYS, seed_statistics
 from .plant import ArmParams
-from .runlog import COLUMNS, FIELDS, RunStats, StreamLog, timeseries_rows
-from .scenarios import Scenario
+from .runlog import COLUMNS, FIELDS, RunStats, StreamLog, pose_angle, timeseries_rows
+from .scenarios import Scenario, suite_verdict
 
 __all__ = [
     "pose_output",
@@ -47,6 +47,12 @@ __all__ = [
     "run_scenario",
     "identification_experiment",
     "settings_dict",
+    "scenario_figures",
+    "view_figures",
+    "compare_figures",
+    "suite_cases",
+    "case_figures",
+    "write_identification",
 ]
 
 
@@ -82,12 +88,8 @@ def _clean(value):
 
 
 def pose_output(result: RunResult) -> np.ndarray:
-    """The plant angle as a pose relative to the reference: yr + wrap(theta - yr).
-
-    An arm that swung over the top and came round to the reference pose is at the reference
-    (theta and theta + 2 pi are the same pose); tracking metrics use this.
-    """
-    return result.yr + wrap_angle(result.theta - result.yr)
+    """The plant angle of a run as a pose relative to the reference (:func:`~genfuzzy.runlog.pose_angle`)."""
+    return pose_angle(result.theta, result.yr)
 
 
 def settings_dict(scenario: Scenario) -> dict:
@@ -168,23 +170,13 @@ def summarize_run(scenario: Scenario, result: RunResult) -> dict:
     try:
         track = metrics.tracking_from_sums(stats.periods, times)
     except ValueError as exc:  # shorter than one period (an interrupted run)
-        track = {
-            "rmse_nominal": None,
-            "rmse_after_change": None,
-            "rmse_final": None,
-            "recovery_time_s": None,
-            "period_rmse": [],
-            "note": str(exc),
-        }
+        track = {**dict.fromkeys(TRACKING_KEYS), "period_rmse": [], "note": str(exc)}
     if stats.voltage is None:  # no sample
         raise ValueError("u must hold at least one sample")
     volt = stats.voltage
     summary.update(
         {
-            "rmse_nominal": track["rmse_nominal"],
-            "rmse_after_change": track["rmse_after_change"],
-            "rmse_final": track["rmse_final"],
-            "recovery_time_s": track["recovery_time_s"],
+            **{key: track[key] for key in TRACKING_KEYS},
             "max_abs_voltage": volt["max_abs_voltage"],
             "saturated_samples": volt["saturated_samples"],
             "unfired_samples": stats.unfired,
@@ -312,44 +304,126 @@ def view_figures(scenario: Scenario, result: RunResult, recorder, out_dir) -> li
     return files
 
 
+#: File suffixes of :func:`scenario_figures` (``<name><suffix>.png``), in the order reports list them.
+TRACKING_SUFFIXES = ("", "-after-change", "-converged")
+
+
 def scenario_figures(scenario: Scenario, result: RunResult, out_dir) -> list:
     """The whole run, and for a disturbance the period right after it and the last period."""
     out_dir = Path(out_dir)
     loop = scenario.loop
     period = loop.reference.period
-    pose = pose_output(result)
-    files = [
-        plots.plot_tracking(
-            result,
-            out_dir / f"{scenario.name}.png",
-            angle=pose,
-            title=f"{scenario.name}: whole run",
-            disturbances=loop.disturbances,
-        )
-    ]
+    # (suffix, title, t0, t1, disturbances marked), one figure each
+    windows = [("", "whole run", None, None, loop.disturbances)]
     if loop.disturbances and result.n:
         d = loop.disturbances[0]
-        files.append(
-            plots.plot_tracking(
-                result,
-                out_dir / f"{scenario.name}-after-change.png",
-                angle=pose,
-                title=f"{scenario.name}: immediately after the change at t = {d.time:g} s",
-                t0=d.time - period / 4,
-                t1=d.time + period * 1.25,
-                disturbances=loop.disturbances,
-            )
-        )
         t_end = result.t[-1]
+        windows += [
+            (
+                "-after-change",
+                f"immediately after the change at t = {d.time:g} s",
+                d.time - period / 4,
+                d.time + period * 1.25,
+                loop.disturbances,
+            ),
+            ("-converged", "after re-convergence (last period)", t_end - period, t_end, ()),
+        ]
+    pose = pose_output(result)
+    return [
+        plots.plot_tracking(
+            result,
+            out_dir / f"{scenario.name}{suffix}.png",
+            angle=pose,
+            title=f"{scenario.name}: {what}",
+            t0=t0,
+            t1=t1,
+            disturbances=marked,
+        )
+        for suffix, what, t0, t1, marked in windows
+    ]
+
+
+def compare_figures(out_dir, scenarios: dict, results: dict) -> list:
+    """``compare-mass-<mass>kg.png``: every controller's run for one load change, overlaid.
+
+    ``scenarios`` and ``results``: (mass in kg, variant) -> Scenario and RunResult; a mass
+    without results gets no figure.
+    """
+    out_dir = Path(out_dir)
+    files = []
+    for mass in sorted({m for m, _ in scenarios}):
+        runs = {v: results[(m, v)] for (m, v) in scenarios if m == mass and (m, v) in results}
+        if runs:
+            sc = scenarios[(mass, "genfuzzy")]
+            files.append(
+                plots.plot_overlay(
+                    runs,
+                    out_dir / f"compare-mass-{mass:g}kg.png",
+                    title=f"2 kg -> {mass:g} kg at t = {sc.loop.disturbances[0].time:g} s",
+                    disturbances=sc.loop.disturbances,
+                )
+            )
+    return files
+
+
+def suite_cases(data: dict, scenarios: dict) -> tuple[dict, dict]:
+    """The suite's verdict per case (:func:`genfuzzy.scenarios.suite_verdict`) over its seeds.
+
+    ``data``: the suite's summary (``seeds``, ``scenarios`` by ``<case>@seed<N>``,
+    ``exact_inverse`` by ``<case>@exact-inverse``); ``scenarios``: case -> Scenario. Returns
+    (case -> passing, runs, reasons, final RMSE and recovery statistics over seeds, the
+    exact-model inverse's; case -> [(seed, passed, reason)]).
+    """
+    final = seed_statistics(data["scenarios"], "rmse_final")
+    rec = seed_statistics(data["scenarios"], "recovery_time_s")
+    cases, verdicts = {}, {}
+    for name, sc in scenarios.items():
+        bound = data["exact_inverse"].get(f"{name}@exact-inverse")
+        runs = {
+            s: data["scenarios"][f"{name}@seed{s}"]
+            for s in data["seeds"]
+            if f"{name}@seed{s}" in data["scenarios"]
+        }
+        verdicts[name] = [(s, *suite_verdict(name, summary, sc, bound=bound)) for s, summary in runs.items()]
+        cases[name] = {
+            "passing": sum(v[1] for v in verdicts[name]),
+            "runs": len(verdicts[name]),
+            "reasons": "; ".join(f"seed {s}: {reason}" for s, ok, reason in verdicts[name] if not ok),
+            "rmse_final": final.get(name),
+            "recovery_time_s": rec.get(name),
+        }
+        if bound is not None:
+            cases[name]["exact_inverse"] = {
+                "rmse_final": bound.get("rmse_final"),
+                "recovery_time_s": bound.get("recovery_time_s"),
+                "status": bound.get("status"),
+            }
+    return cases, verdicts
+
+
+def case_figures(out_dir, data: dict, scenarios: dict, verdicts: dict) -> list:
+    """``<case>.png`` per suite case with runs: every seed's RMSE per reference period beside
+    its threshold and the exact-model inverse's (:func:`genfuzzy.plots.plot_case_periods`).
+
+    ``verdicts``: case -> [(seed, passed, reason)], as :func:`suite_cases` returns.
+    """
+    out_dir = Path(out_dir)
+    files = []
+    for name, sc in scenarios.items():
+        if not verdicts[name]:
+            continue
+        passing = sum(v[1] for v in verdicts[name])
         files.append(
-            plots.plot_tracking(
-                result,
-                out_dir / f"{scenario.name}-converged.png",
-                angle=pose,
-                title=f"{scenario.name}: after re-convergence (last period)",
-                t0=t_end - period,
-                t1=t_end,
-                disturbances=(),
+            plots.plot_case_periods(
+                {
+                    f"seed {s}" + ("" if ok else ", fails"): data["scenarios"][f"{name}@seed{s}"]
+                    for s, ok, _ in verdicts[name]
+                },
+                out_dir / f"{name}.png",
+                title=f"{name}: {passing} of {len(verdicts[name])} seeds pass",
+                period=sc.loop.reference.period,
+                disturbances=sc.loop.disturbances,
+                bound=data["exact_inverse"].get(f"{name}@exact-inverse"),
             )
         )
     return files

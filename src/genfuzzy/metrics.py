@@ -30,10 +30,13 @@ of a whole array equals :func:`merge_voltage_metrics` of its chunks' values.
 from __future__ import annotations
 
 import math
+import statistics
 
 import numpy as np
 
 __all__ = [
+    "TRACKING_KEYS",
+    "SUMMARY_KEYS",
     "rmse",
     "period_windows",
     "PeriodSums",
@@ -43,7 +46,15 @@ __all__ = [
     "change_from_sums",
     "voltage_metrics",
     "merge_voltage_metrics",
+    "over_seeds",
+    "seed_statistics",
 ]
+
+#: The tracking metrics of a run summary: RMSEs in rad, the recovery time in s.
+TRACKING_KEYS = ("rmse_nominal", "rmse_after_change", "rmse_final", "recovery_time_s")
+#: The metrics a summary is compared by across runs (tables, sweeps): tracking, the largest
+#: voltage (V) and the loop's wall time per sample (ms: mean, 99th percentile).
+SUMMARY_KEYS = (*TRACKING_KEYS, "max_abs_voltage", "ms_per_sample", "sample_ms_p99")
 
 
 def rmse(a: np.ndarray, b: np.ndarray) -> float:
@@ -472,3 +483,50 @@ def merge_voltage_metrics(a: dict | None, b: dict) -> dict:
         "max_abs_voltage": float(np.max([ma, mb])),
         "saturated_samples": None if sa is None else int(sa + sb),
     }
+
+
+def over_seeds(values) -> dict:
+    """Median, quartiles, min, max and worst of one metric over runs (seeds).
+
+    ``values``: numbers or None (a run that gave no value, e.g. never recovered). ``worst`` is the
+    largest value, or None when any value is missing: a missing value counts as the worst.
+    """
+    values = list(values)
+    finite = [v for v in values if v is not None]
+    out = {
+        "n": len(values),
+        "missing": len(values) - len(finite),
+        "median": None,
+        "q1": None,
+        "q3": None,
+        "min": None,
+        "max": None,
+        "worst": None,
+    }
+    if finite:
+        q1, q3 = np.percentile(finite, [25, 75])
+        out.update(
+            median=statistics.median(finite),
+            q1=float(q1),
+            q3=float(q3),
+            min=min(finite),
+            max=max(finite),
+            worst=max(finite) if len(finite) == len(values) else None,
+        )
+    return out
+
+
+def seed_statistics(summaries: dict, key: str) -> dict:
+    """Median and worst (:func:`over_seeds`) of one metric per scenario over its seeds.
+
+    ``summaries``: run name (``name@seedN``) -> summary; returns name -> ``median``, ``worst``,
+    ``n``, ``missing``.
+    """
+    groups: dict = {}
+    for k, s in summaries.items():
+        groups.setdefault(k.split("@", 1)[0], []).append(s.get(key))
+    out = {}
+    for name, vals in groups.items():
+        st = over_seeds(vals)
+        out[name] = {k: st[k] for k in ("median", "worst", "n", "missing")}
+    return out

@@ -1,14 +1,19 @@
-"""Figures: functions of results, saved to files (never shown); the library computes nothing here."""
+"""Figures: functions of results, saved to files (never shown); the library computes nothing here.
+
+Figures are built with :class:`matplotlib.figure.Figure`, not pyplot: saving one needs no
+backend, so importing or calling these functions leaves the caller's matplotlib backend and
+pyplot's figure list as they were.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from .runlog import pose_angle
 
 __all__ = [
     "plot_identification_snapshot",
@@ -19,15 +24,15 @@ __all__ = [
     "plot_membership_snapshots",
     "plot_rule_firing",
     "plot_identifier_cost",
+    "plot_sweep",
 ]
 
 
 def _save(fig, path, *, palette: bool = False) -> Path:
-    """Save and close; ``palette`` stores the PNG with 256 colors (a third of the size for
+    """Save as PNG; ``palette`` stores the PNG with 256 colors (a third of the size for
     figures of many thin lines, indistinguishable at this resolution)."""
     path = Path(path)
     fig.savefig(path, dpi=110, bbox_inches="tight")
-    plt.close(fig)
     if palette:
         from PIL import Image
 
@@ -39,7 +44,8 @@ def _save(fig, path, *, palette: bool = False) -> Path:
 
 def plot_identification_snapshot(t, target, model, generation: int, path, *, title_extra: str = "") -> Path:
     """The identifier's output against the plant input it inverts (the paper's Figs. 6-8)."""
-    fig, ax = plt.subplots(figsize=(8, 3.6))
+    fig = Figure(figsize=(8, 3.6))
+    ax = fig.subplots()
     ax.plot(t, target, color="k", lw=1.2, label="plant input u(k-1)")
     ax.plot(t, model, color="tab:red", lw=1.0, ls="--", label="inverse identifier output")
     ax.set_xlabel("time (s)")
@@ -54,7 +60,8 @@ def plot_cost_history(
     histories: dict, path, *, title: str = "Identifier cost per generation (Fig. 9)", marks=()
 ) -> Path:
     """Best cost (MSE, V^2) against generation (or sample) for one or more runs, log scale."""
-    fig, ax = plt.subplots(figsize=(7, 3.6))
+    fig = Figure(figsize=(7, 3.6))
+    ax = fig.subplots()
     for label, h in histories.items():
         h = np.asarray(h, dtype=float)
         ax.semilogy(np.arange(h.size), h, lw=1.2, label=label)
@@ -82,7 +89,8 @@ def plot_tracking(result, path, *, title: str, disturbances=(), t0=None, t1=None
         sel &= t >= t0
     if t1 is not None:
         sel &= t <= t1
-    fig, (ax, axu) = plt.subplots(2, 1, figsize=(8, 5), sharex=True, height_ratios=[2, 1])
+    fig = Figure(figsize=(8, 5))
+    ax, axu = fig.subplots(2, 1, sharex=True, height_ratios=[2, 1])
     ax.plot(t[sel], result.yr[sel], color="k", lw=1.2, label="reference model output $y_r$")
     label = "plant output $\\theta$" + (" (as a pose: full turns removed)" if turns else "")
     ax.plot(t[sel], theta[sel], color="tab:blue", lw=1.0, ls="--", label=label)
@@ -111,7 +119,8 @@ def plot_tracking(result, path, *, title: str, disturbances=(), t0=None, t1=None
 
 def plot_overlay(results: dict, path, *, title: str, disturbances=(), t0=None, t1=None) -> Path:
     """Several controllers' plant outputs over one reference (baseline comparisons)."""
-    fig, (ax, axu) = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True, height_ratios=[2, 1])
+    fig = Figure(figsize=(9, 5.5))
+    ax, axu = fig.subplots(2, 1, sharex=True, height_ratios=[2, 1])
     first = next(iter(results.values()))
     t = first.t
     sel = np.ones(t.size, dtype=bool)
@@ -122,7 +131,7 @@ def plot_overlay(results: dict, path, *, title: str, disturbances=(), t0=None, t
     ax.plot(t[sel], first.yr[sel], color="k", lw=1.5, label="reference model output")
     for label, res in results.items():
         s = sel[: res.t.size]
-        pose = res.yr + (res.theta - res.yr + np.pi) % (2 * np.pi) - np.pi  # full turns removed
+        pose = pose_angle(res.theta, res.yr)  # full turns removed
         diverged = getattr(res, "status", "complete") == "diverged"
         ax.plot(res.t[s], pose[s], lw=1.0, label=label + (" (diverged)" if diverged else ""))
         axu.plot(res.t[s], res.u[s], lw=0.8, label=label)
@@ -168,9 +177,10 @@ def plot_case_periods(
     ``runs``: label -> summary (``period_rmse`` rows ``[start, rmse]``, ``rmse_nominal``,
     ``recovery_time_s``), as :func:`genfuzzy.experiments.run_scenario` returns; ``bound`` the
     same for the exact-model inverse, or None. Runs without period RMSEs are left out."""
-    fig, ax = plt.subplots(figsize=(9, 4.2))
+    fig = Figure(figsize=(9, 4.2))
+    ax = fig.subplots()
     floor = []
-    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    colors = matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]
     for n, (label, summary) in enumerate(runs.items()):
         rows = np.asarray(summary.get("period_rmse") or [], dtype=float).reshape(-1, 2)
         if not rows.size:
@@ -240,7 +250,7 @@ def _mark_disturbances(axes, disturbances, *, label_ax=None) -> None:
 
 
 def _rule_colors(R: int):
-    cmap = plt.get_cmap("tab10" if R <= 10 else "tab20" if R <= 20 else "viridis")
+    cmap = matplotlib.colormaps["tab10" if R <= 10 else "tab20" if R <= 20 else "viridis"]
     return [cmap(L if R <= 20 else L / max(R - 1, 1)) for L in range(R)]
 
 
@@ -263,10 +273,10 @@ def plot_membership_snapshots(snapshots, path, *, title: str = "Membership funct
     R, n = first.centers.shape
     colors = _rule_colors(R)
     S = len(snapshots)
-    fig, axes = plt.subplots(
+    fig = Figure(figsize=(3.1 * n, 1.8 * S + 0.25 * R + 1.2))
+    axes = fig.subplots(
         S + 1,
         n,
-        figsize=(3.1 * n, 1.8 * S + 0.25 * R + 1.2),
         squeeze=False,
         sharex="col",
         height_ratios=[1] * S + [max(1.0, 0.14 * R)],
@@ -338,9 +348,8 @@ def plot_rule_firing(
     t = np.asarray(t, dtype=float)
     M, R = phi.shape
     if result is not None:
-        fig, (axr, ax) = plt.subplots(
-            2, 1, figsize=(9, 5.2), sharex=True, height_ratios=[1, 2.2], constrained_layout=True
-        )
+        fig = Figure(figsize=(9, 5.2), layout="constrained")
+        axr, ax = fig.subplots(2, 1, sharex=True, height_ratios=[1, 2.2])
         axr.plot(result.t, result.yr, color="k", lw=1.0, label="reference model output $y_r$")
         axr.plot(result.t, result.theta, color="tab:blue", lw=0.9, ls="--", label="plant angle $\\theta$")
         axr.set_ylabel("angle (rad)")
@@ -349,7 +358,8 @@ def plot_rule_firing(
         axr.set_title(title)
         axes = (axr, ax)
     else:
-        fig, ax = plt.subplots(figsize=(9, 3.8), constrained_layout=True)
+        fig = Figure(figsize=(9, 3.8), layout="constrained")
+        ax = fig.subplots()
         ax.set_title(title)
         axes = (ax,)
     step = float(np.median(np.diff(t))) if M > 1 else 1.0
@@ -384,7 +394,8 @@ def plot_rule_firing(
 def plot_identifier_cost(result, path, *, title: str = "Identifier cost", disturbances=()) -> Path:
     """The identifier's best cost (MSE on its sliding window, V^2) after each sample, log scale,
     with the warm start's cost and the disturbances marked."""
-    fig, ax = plt.subplots(figsize=(8, 3.6))
+    fig = Figure(figsize=(8, 3.6))
+    ax = fig.subplots()
     cost = np.asarray(result.best_cost, dtype=float)
     ok = np.isfinite(cost) & (cost > 0)
     ax.semilogy(result.t[ok], cost[ok], color="tab:purple", lw=1.0, label="best cost on the window")
@@ -400,3 +411,39 @@ def plot_identifier_cost(result, path, *, title: str = "Identifier cost", distur
     ax.grid(alpha=0.3, which="both")
     ax.legend(loc="lower right", fontsize=8)
     return _save(fig, path, palette=True)
+
+
+def plot_sweep(agg: dict, path) -> Path:
+    """Box plots of ``rmse_final`` (rad, log scale) per grid combination over seeds, each seed a dot.
+
+    ``agg``: a sweep's aggregate (:func:`genfuzzy.sweep.aggregate`); a combination's missing
+    values (a run that gave none) are counted in its label.
+    """
+    combos = agg["combinations"]
+    fig = Figure(figsize=(max(5.0, 1.1 * len(combos) + 2.0), 4.2))
+    ax = fig.subplots()
+    data, labels = [], []
+    for c in combos:
+        values = [v for v in (t["rmse_final"] for t in c["per_task"]) if v is not None and v > 0]
+        data.append(values)
+        s = c["metrics"]["rmse_final"]
+        labels.append(c["combination"] + (f"\n({s['missing']} missing)" if s["missing"] else ""))
+    if any(data):
+        ax.boxplot([d if d else [np.nan] for d in data], showfliers=False)
+        for i, values in enumerate(data, start=1):  # every seed, spread sideways so none hides another
+            ax.plot(i + np.linspace(-0.15, 0.15, len(values)), values, "o", ms=3, color="k", alpha=0.6)
+        ax.set_yscale("log")
+    else:
+        ax.text(0.5, 0.5, "no finished task with an RMSE", ha="center", va="center", transform=ax.transAxes)
+    ax.set_xticks(
+        range(1, len(combos) + 1),
+        labels,
+        rotation=30 if len(combos) > 4 else 0,
+        ha="right" if len(combos) > 4 else "center",
+        fontsize=8,
+    )
+    ax.set_ylabel("RMSE over the last period (rad)")
+    ax.set_xlabel("combination")
+    ax.set_title(f"rmse_final over {len(agg['seeds'])} seed(s) per combination")
+    ax.grid(alpha=0.3, axis="y", which="both")
+    return _save(fig, path)

@@ -34,6 +34,7 @@ __all__ = [
     "COLUMNS",
     "FIGURE_SAMPLES",
     "auto_log_every",
+    "pose_angle",
     "timeseries_rows",
     "RunStats",
     "ArrayLog",
@@ -97,11 +98,15 @@ def _empty_columns(size: int) -> dict:
     }
 
 
-def pose_error(theta: np.ndarray, yr: np.ndarray) -> np.ndarray:
-    """Tracking error of the pose, ``(yr + wrap(theta - yr)) - yr`` (full turns removed)."""
+def pose_angle(theta: np.ndarray, yr: np.ndarray) -> np.ndarray:
+    """The plant angle as a pose relative to the reference, ``yr + wrap(theta - yr)`` (rad).
+
+    An arm that swung over the top and came round to the reference pose is at the reference
+    (theta and theta + 2 pi are the same pose); the tracking metrics and figures use this.
+    """
     from .identification import wrap_angle
 
-    return (yr + wrap_angle(theta - yr)) - yr
+    return yr + wrap_angle(theta - yr)
 
 
 class RunStats:
@@ -131,7 +136,7 @@ class RunStats:
         if t.size == 0:
             return
         theta, yr = columns["theta"], columns["yr"]
-        self.periods.add(t, pose_error(theta, yr))
+        self.periods.add(t, pose_angle(theta, yr) - yr)
         self.voltage = metrics.merge_voltage_metrics(
             self.voltage, metrics.voltage_metrics(columns["u_command"], self.voltage_limit)
         )

@@ -767,3 +767,4 @@ def suite_verdict(
     if final > limit:
         reasons.append(f"final RMSE {final:.3g} rad > {limit} rad")
     return (not reasons), "; ".join(reasons) or "ok"
+plant_from_mapping = _plant  # public name for the CLI

@@ -1,8 +1,9 @@
 """Sweeps: one experiment over many seeds and a grid of settings, resumable, aggregated over seeds.
 
-``genfuzzy sweep experiment.toml --seeds 0:100 --set plant.mass=2.0,3.0 --workers 2 --out DIR``
-runs every combination of the ``--set`` values times every seed, each combination and seed a
-:class:`Task`, on a local process pool or a Dask cluster, and writes
+:func:`expand_tasks` makes every combination of the grid values times every seed, each a
+:class:`Task`; :func:`run_sweep` runs them on a local process pool or a Dask cluster and writes
+(``genfuzzy sweep experiment.toml --seeds 0:100 --set plant.mass=2.0,3.0 --out DIR`` from the
+command line)
 
 ``DIR/tasks/<id>.json``
     one file per finished task (its settings, seed, scenario mapping and the run's summary), written
@@ -25,7 +26,6 @@ but :func:`genfuzzy.loop.run_online` pins BLAS to one thread. Each task file rec
 
 from __future__ import annotations
 
-import argparse
 import copy
 import hashlib
 import itertools
@@ -35,9 +35,6 @@ import os
 import platform
 import re
 import signal
-import statistics
-import sys
-import threading
 import time
 import tomllib
 from collections.abc import Callable
@@ -46,9 +43,11 @@ from concurrent.futures import wait as wait_futures
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
+from .experiments import TIMING_KEYS as _RUN_TIMING_KEYS
 from .experiments import run_scenario, write_json
+from .metrics import SUMMARY_KEYS, over_seeds
+from .plots import plot_sweep
+from .report import sweep_markdown
 from .scenarios import Scenario, apply_overrides, parse_override, scenario_from_mapping
 
 __all__ = [
@@ -58,25 +57,19 @@ __all__ = [
     "parse_seeds",
     "parse_grid",
     "expand_tasks",
+    "read_experiment",
+    "prepare_sweep",
     "run_sweep",
     "aggregate",
     "write_aggregate",
     "without_timing",
-    "add_arguments",
-    "run_from_args",
 ]
 
-METRICS = (
-    "rmse_nominal",
-    "rmse_after_change",
-    "rmse_final",
-    "recovery_time_s",
-    "max_abs_voltage",
-    "ms_per_sample",
-    "sample_ms_p99",
-)
-# Wall-clock quantities: they differ from run to run and are left out of the identity guarantee.
-TIMING_KEYS = ("ms_per_sample", "sample_ms_p99")
+#: The metrics aggregated per combination (:data:`genfuzzy.metrics.SUMMARY_KEYS`).
+METRICS = SUMMARY_KEYS
+#: Those of them that are wall-clock quantities: they differ from run to run and are left out of
+#: the identity guarantee.
+TIMING_KEYS = tuple(k for k in METRICS if k in _RUN_TIMING_KEYS)
 TASK_FORMAT = "genfuzzy-sweep-task/1"
 # Statuses that are a run's deterministic outcome; a task file with another status (an exception
 # in the task, "error") is run again by --resume. Interrupted runs are never written.
@@ -466,8 +459,13 @@ def _run_dask(tasks, scheduler: str, stop, on_done) -> int:
         return threads
 
 
-def _check(tasks: list[Task], out_dir: Path, *, workers, scheduler, resume) -> list[Task]:
-    """Every check before a task runs; makes ``out_dir/tasks`` and returns the tasks still to run."""
+def prepare_sweep(
+    tasks: list[Task], out_dir, *, workers: int = 1, scheduler: str | None = None, resume: bool = False
+) -> list[Task]:
+    """Every check :func:`run_sweep` makes before a task runs (same arguments); makes
+    ``out_dir/tasks`` and returns the tasks still to run. ``ValueError`` or ``ImportError``
+    names the problem."""
+    out_dir = Path(out_dir)
     if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= 64:
         raise ValueError(f"workers must be an integer in [1, 64], got {workers!r}")
     if scheduler is not None:
@@ -520,7 +518,7 @@ def run_sweep(
     if ``scheduler`` is given without Dask).
     """
     out_dir = Path(out_dir)
-    todo = _check(tasks, out_dir, workers=workers, scheduler=scheduler, resume=resume)
+    todo = prepare_sweep(tasks, out_dir, workers=workers, scheduler=scheduler, resume=resume)
     stop = stop or (lambda: "")
     done_count = [len(tasks) - len(todo)]
     ran = [0]
@@ -562,32 +560,6 @@ def run_sweep(
 
 
 # ------------------------------------------------------------------------------------ aggregate
-def _statistics(values: list) -> dict:
-    """Median, quartiles, min, max and worst (max; None if any value is None) over seeds."""
-    finite = [float(v) for v in values if v is not None]
-    out = {
-        "n": len(values),
-        "missing": len(values) - len(finite),
-        "median": None,
-        "q1": None,
-        "q3": None,
-        "min": None,
-        "max": None,
-        "worst": None,
-    }
-    if finite:
-        q1, q3 = np.percentile(finite, [25, 75])
-        out.update(
-            median=statistics.median(finite),
-            q1=float(q1),
-            q3=float(q3),
-            min=min(finite),
-            max=max(finite),
-            worst=max(finite) if len(finite) == len(values) else None,
-        )
-    return out
-
-
 def aggregate(out_dir, tasks: list[Task]) -> dict:
     """The sweep's statistics per grid combination, from the task files alone, read in id order.
 
@@ -621,7 +593,7 @@ def aggregate(out_dir, tasks: list[Task]) -> dict:
                 "finished": len(records),
                 "failures": len(failed),
                 "failed": failed,
-                "metrics": {key: _statistics([r["summary"].get(key) for r in records]) for key in METRICS},
+                "metrics": {key: over_seeds([r["summary"].get(key) for r in records]) for key in METRICS},
                 "per_task": [
                     {
                         "id": r["id"],
@@ -669,157 +641,19 @@ def without_timing(agg: dict) -> dict:
     return agg
 
 
-def _fmt(v) -> str:
-    return "-" if v is None else f"{v:.4g}"
-
-
-def _markdown(agg: dict) -> str:
-    run = agg.get("run", {})
-    lines = ["# genfuzzy sweep", ""]
-    if not agg["complete"]:
-        lines += [
-            f"**Incomplete**: {agg['finished']} of {agg['tasks']} tasks finished"
-            + (f" ({agg['reason']})" if agg.get("reason") else "")
-            + "; `--resume` continues.",
-            "",
-        ]
-    lines += [
-        f"{agg['tasks']} tasks: {len(agg['combinations'])} combination(s) x "
-        f"{len(agg['seeds'])} seed(s) "
-        f"(seeds {_seed_text(agg['seeds'])}); {agg['finished']} finished, {agg['failures']} failed "
-        "(status other than complete).",
-        "",
-    ]
-    if run:
-        tpm = run.get("tasks_per_minute")
-        lines += [
-            f"This session: {run['tasks_run']} task(s) run, {run['tasks_skipped']} already done, "
-            f"{run['wall_seconds']:.1f} s wall, "
-            + (f"{tpm:.1f} tasks/min" if tpm else "no tasks run")
-            + f" on {run['backend']}"
-            + (f" ({run['workers']} workers)" if run.get("workers") else "")
-            + ".",
-            "",
-        ]
-    lines += [
-        "Over seeds, per combination: median, interquartile range [q1, q3], min, worst (max; "
-        "`missing` when a task gave no value, e.g. never recovered, which counts as worst).",
-        "",
-        "![rmse_final per combination](sweep.png)",
-        "",
-    ]
-    for key in METRICS:
-        lines += [
-            f"## {key}",
-            "",
-            "| combination | tasks | failed | median | q1 | q3 | min | worst |",
-            "|---|---|---|---|---|---|---|---|",
-        ]
-        for c in agg["combinations"]:
-            s = c["metrics"][key]
-            worst = _fmt(s["worst"]) if not s["missing"] else f"missing ({s['missing']}/{s['n']})"
-            lines.append(
-                f"| {c['combination']} | {c['finished']}/{c['tasks']} | {c['failures']} | "
-                f"{_fmt(s['median'])} | {_fmt(s['q1'])} | {_fmt(s['q3'])} | {_fmt(s['min'])} | "
-                f"{worst} |"
-            )
-        lines.append("")
-    failed = [f for c in agg["combinations"] for f in c["failed"]]
-    if failed:
-        lines += ["## Failed tasks", ""] + [f"- `{f['id']}`: {f['status']} ({f['reason']})" for f in failed]
-        lines.append("")
-    return "\n".join(lines)
-
-
-def _seed_text(seeds: list[int]) -> str:
-    if len(seeds) > 2 and seeds == list(range(seeds[0], seeds[-1] + 1)):
-        return f"{seeds[0]}..{seeds[-1]}"
-    return ", ".join(map(str, seeds))
-
-
-def _figure(agg: dict, path: Path) -> Path:
-    """Box plots of rmse_final per combination over seeds, log y axis."""
-    from matplotlib.figure import Figure  # no pyplot: no global figure state
-
-    combos = agg["combinations"]
-    fig = Figure(figsize=(max(5.0, 1.1 * len(combos) + 2.0), 4.2))
-    ax = fig.subplots()
-    data, labels = [], []
-    for c in combos:
-        values = [v for v in (t["rmse_final"] for t in c["per_task"]) if v is not None and v > 0]
-        data.append(values)
-        s = c["metrics"]["rmse_final"]
-        labels.append(c["combination"] + (f"\n({s['missing']} missing)" if s["missing"] else ""))
-    if any(data):
-        ax.boxplot([d if d else [np.nan] for d in data], showfliers=False)
-        for i, values in enumerate(data, start=1):  # every seed, spread sideways so none hides another
-            ax.plot(i + np.linspace(-0.15, 0.15, len(values)), values, "o", ms=3, color="k", alpha=0.6)
-        ax.set_yscale("log")
-    else:
-        ax.text(0.5, 0.5, "no finished task with an RMSE", ha="center", va="center", transform=ax.transAxes)
-    ax.set_xticks(
-        range(1, len(combos) + 1),
-        labels,
-        rotation=30 if len(combos) > 4 else 0,
-        ha="right" if len(combos) > 4 else "center",
-        fontsize=8,
-    )
-    ax.set_ylabel("RMSE over the last period (rad)")
-    ax.set_xlabel("combination")
-    ax.set_title(f"rmse_final over {len(agg['seeds'])} seed(s) per combination")
-    ax.grid(alpha=0.3, axis="y", which="both")
-    fig.savefig(path, dpi=110, bbox_inches="tight")
-    return path
-
-
 def write_aggregate(out_dir, agg: dict) -> list[Path]:
     """``sweep.json``, ``sweep.md`` and ``sweep.png`` from an aggregate (:func:`aggregate`)."""
     out_dir = Path(out_dir)
     write_json(out_dir / "sweep.json", agg)
     md = out_dir / "sweep.md"
     tmp = md.with_suffix(".md.tmp")
-    tmp.write_text(_markdown(agg) + "\n")
+    tmp.write_text(sweep_markdown(agg) + "\n")
     os.replace(tmp, md)
-    return [out_dir / "sweep.json", md, _figure(agg, out_dir / "sweep.png")]
+    return [out_dir / "sweep.json", md, plot_sweep(agg, out_dir / "sweep.png")]
 
 
-# ----------------------------------------------------------------------------------------- CLI
-def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """Add the ``genfuzzy sweep`` options to an argparse (sub)parser."""
-    parser.add_argument("experiment", help="scenario TOML file: the base of every task")
-    parser.add_argument(
-        "--seeds", default=None, help="START:STOP (STOP excluded) or a comma list; default: the file's seed"
-    )
-    parser.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=V1,V2",
-        help="a grid setting: every combination of the values of every --set is run "
-        "for every seed (values in TOML syntax, e.g. plant.mass=2.0,3.0)",
-    )
-    parser.add_argument(
-        "--workers",
-        type=int,
-        default=min(2, os.cpu_count() or 1),
-        help="local worker processes (1: in this process); ignored with --scheduler",
-    )
-    parser.add_argument(
-        "--scheduler",
-        default=None,
-        metavar="tcp://HOST:PORT",
-        help="run on this Dask scheduler (needs genfuzzy[dask]) instead of locally",
-    )
-    parser.add_argument(
-        "--resume",
-        action="store_true",
-        help="continue a sweep in --out: run only the tasks without a finished file",
-    )
-    parser.add_argument("--out", required=True, help="output directory")
-    return parser
-
-
-def _read_experiment(path) -> dict:
+def read_experiment(path) -> dict:
+    """The scenario mapping of a sweep's experiment file (TOML), not yet validated."""
     path = Path(path)
     try:
         raw = path.read_bytes()
@@ -831,81 +665,3 @@ def _read_experiment(path) -> dict:
         raise ValueError(f"scenario file {str(path)!r} is not UTF-8 text (a binary file?)") from None
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"scenario file {str(path)!r} is not valid TOML: {exc}") from None
-
-
-def run_from_args(args: argparse.Namespace, *, print_fn=print) -> int:
-    """``genfuzzy sweep``: validate, run, print one line per finished task and the summary.
-
-    ``print_fn`` is print-like (errors go to ``file=sys.stderr``). Exit code: 0 when every task
-    finished (failed runs are results, listed in ``sweep.md``), 1 when a task raised an exception,
-    2 for a bad argument (nothing has run), 130 when stopped by SIGINT/SIGTERM.
-    """
-    try:
-        base = _read_experiment(args.experiment)
-        seeds = parse_seeds(args.seeds) if args.seeds else [base.get("seed", 0)]
-        grid = parse_grid(args.set)
-        tasks = expand_tasks(base, seeds, grid, name=Path(args.experiment).stem)
-        if not 1 <= args.workers <= 64:
-            raise ValueError(f"--workers must be in [1, 64], got {args.workers}")
-        todo = _check(
-            tasks, Path(args.out), workers=args.workers, scheduler=args.scheduler, resume=args.resume
-        )
-    except (ValueError, ImportError) as exc:
-        print_fn(f"genfuzzy sweep: error: {exc}", file=sys.stderr)
-        return 2
-
-    reason = []
-
-    def handler(signum, frame):
-        if not reason:
-            reason.append(f"interrupted by {signal.Signals(signum).name}")
-            print_fn("stopping: no new tasks; finished ones are kept (--resume continues)", file=sys.stderr)
-
-    in_main = threading.current_thread() is threading.main_thread()
-    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)} if in_main else {}
-
-    def progress(record, done, total):
-        s = record["summary"]
-        print_fn(
-            f"[{done}/{total}] {record['id']}: {s['status']}, rmse_final {_fmt(s.get('rmse_final'))}",
-            flush=True,
-        )
-
-    where = f"the Dask scheduler {args.scheduler}" if args.scheduler else f"{args.workers} local worker(s)"
-    done = len(tasks) - len(todo)
-    print_fn(
-        f"{len(tasks)} tasks ({len(tasks) // len(seeds)} combination(s) x {len(seeds)} seed(s)"
-        + (f", {done} already done" if done else "")
-        + f") on {where}",
-        flush=True,
-    )
-    try:
-        agg = run_sweep(
-            tasks,
-            args.out,
-            workers=args.workers,
-            scheduler=args.scheduler,
-            resume=args.resume,
-            stop=lambda: reason[0] if reason else "",
-            progress=progress,
-        )
-    except (ValueError, ImportError) as exc:
-        print_fn(f"genfuzzy sweep: error: {exc}", file=sys.stderr)
-        return 2
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
-    run = agg["run"]
-    tpm = run["tasks_per_minute"]
-    print_fn(
-        f"{agg['finished']}/{agg['tasks']} tasks finished, {agg['failures']} failed; "
-        f"{run['wall_seconds']:.1f} s"
-        + (f", {tpm:.1f} tasks/min" if tpm else "")
-        + f"; wrote {Path(args.out) / 'sweep.md'}"
-        + ("" if agg["complete"] else f" (incomplete: {agg.get('reason')})")
-    )
-    if reason:
-        return 130
-    if any(f["status"] == "error" for c in agg["combinations"] for f in c["failed"]):
-        return 1
-    return 0 if agg["complete"] else 1
