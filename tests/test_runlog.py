@@ -271,7 +271,7 @@ def test_stream_log_rejects_a_bad_log_every(bad):
 
 
 def test_in_memory_result_is_unchanged():
-    """The default sink keeps today's RunResult: every sample, no accumulators."""
+    """The default sink keeps the whole RunResult: every sample, no accumulators."""
     sc = _scenario(duration=12.0, **FROZEN)
     res = run_online(sc.loop, sc.seed)
     assert res.samples is None and res.stats is None and res.log_every == 1 and res.t.size == res.n == 240

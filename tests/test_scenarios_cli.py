@@ -223,24 +223,29 @@ def test_suite_verdicts_have_reasons():
     assert suite_verdict("noise-0.005", diverged, sc) == (False, "run diverged: plant diverged at sample 9")
 
 
+#: [start (s), RMSE (rad)] per 20 s period of a run with a change at 60 s and nominal 0.01: above
+#: twice the nominal at 80-100 s (within 3 periods) and at 120-140 s (late).
+LATE_ROWS = (
+    (0.0, 0.03),
+    (20.0, 0.02),
+    (40.0, 0.01),
+    (60.0, 0.3),
+    (80.0, 0.05),
+    (100.0, 0.015),
+    (120.0, 0.025),
+    (140.0, 0.02),
+    (160.0, 0.01),
+    (180.0, 0.01),
+)
+
+
 def test_a_late_recovery_names_the_periods_above_the_threshold():
     from genfuzzy.scenarios import suite_scenarios, suite_verdict
 
     sc = suite_scenarios(cases=["mass-5kg"])["mass-5kg"]  # change at 60 s, 20 s periods
     # Nominal 0.01: threshold 0.02. 80-100 s is above it but within the 3 allowed periods (it
     # ends at 100 s, before 60 + 60 s); 120-140 s is above it and late; 140-160 s is at it.
-    rows = [
-        [0.0, 0.03],
-        [20.0, 0.02],
-        [40.0, 0.01],
-        [60.0, 0.3],
-        [80.0, 0.05],
-        [100.0, 0.015],
-        [120.0, 0.025],
-        [140.0, 0.02],
-        [160.0, 0.01],
-        [180.0, 0.01],
-    ]
+    rows = [list(r) for r in LATE_ROWS]
     summary = {
         "status": "complete",
         "rmse_nominal": 0.01,
@@ -319,8 +324,8 @@ def test_suite_of_a_baseline_runs_no_bounds(tmp_path):
 
 
 def test_settings_record_what_changes_the_run():
-    """A run's recorded settings hold the feedback term, the PID gains and injected faults (a run
-    with feedback kd = 1 used to record the same settings as one without)."""
+    """A run's recorded settings hold the feedback term, the PID gains and injected faults: two
+    runs that differ in any of them record different settings."""
     from genfuzzy.experiments import settings_dict
 
     base = settings_dict(scenario_from_mapping({}))
@@ -403,16 +408,7 @@ def test_suite_report_rebuilds_from_its_summary(tmp_path):
     from genfuzzy.scenarios import suite_scenarios
 
     scenarios = suite_scenarios(cases=["mass-5kg", "sine"])
-    late = [
-        [0.0, 0.03],
-        [20.0, 0.02],
-        [40.0, 0.01],
-        [60.0, 0.3],
-        [80.0, 0.05],
-        [100.0, 0.015],
-        [120.0, 0.025],
-    ]
-    late += [[140.0, 0.02], [160.0, 0.01], [180.0, 0.01]]
+    late = [list(r) for r in LATE_ROWS]
     ok = [[start, 0.01 if start < 60 or start > 60 else 0.2] for start, _ in late]
     data = {
         "complete": True,

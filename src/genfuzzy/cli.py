@@ -636,6 +636,18 @@ def _command(sub, name: str, summary: str, description: str, epilog: str, func):
     return sp
 
 
+def _add_out_quick(sp, quick_help: str) -> None:
+    """--out and --quick, the first options of the experiment-set commands."""
+    sp.add_argument("--out", required=True, help="output directory (created if missing)")
+    sp.add_argument("--quick", action="store_true", help=quick_help)
+
+
+def _add_workers_set(sp) -> None:
+    """--workers and --set, the last options of the experiment-set commands."""
+    sp.add_argument("--workers", type=int, default=_DEFAULT_WORKERS, help=_WORKERS_HELP)
+    sp.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help=_SET_HELP)
+
+
 def _add_plant(sub) -> None:
     sp = _command(
         sub,
@@ -733,15 +745,11 @@ def _add_paper(sub) -> None:
         "  genfuzzy paper --quick --out quick",
         _cmd_paper,
     )
-    sp.add_argument("--out", required=True, help="output directory (created if missing)")
-    sp.add_argument(
-        "--quick", action="store_true", help="short runs (60 s, 60 generations) for tests and a first look"
-    )
+    _add_out_quick(sp, "short runs (60 s, 60 generations) for tests and a first look")
     sp.add_argument("--seed", type=int, default=0, help="the seed of a single-seed run, default 0")
     sp.add_argument("--seeds", default=None, help="START:STOP or a list: several seeds, median and worst")
     sp.add_argument("--generations", type=int, default=None, help="identification generations (1800)")
-    sp.add_argument("--workers", type=int, default=_DEFAULT_WORKERS, help=_WORKERS_HELP)
-    sp.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help=_SET_HELP)
+    _add_workers_set(sp)
     sp.add_argument("--views", action="store_true", help=_VIEWS_HELP)
 
 
@@ -756,10 +764,8 @@ def _add_compare(sub) -> None:
         "examples:\n  genfuzzy compare --out compare\n  genfuzzy compare --quick --out compare-quick",
         _cmd_compare,
     )
-    sp.add_argument("--out", required=True, help="output directory (created if missing)")
-    sp.add_argument("--quick", action="store_true", help="short runs (60 s) for tests and a first look")
-    sp.add_argument("--workers", type=int, default=_DEFAULT_WORKERS, help=_WORKERS_HELP)
-    sp.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help=_SET_HELP)
+    _add_out_quick(sp, "short runs (60 s) for tests and a first look")
+    _add_workers_set(sp)
 
 
 def _add_suite(sub) -> None:
@@ -776,12 +782,10 @@ def _add_suite(sub) -> None:
         "  genfuzzy suite --out suite-mass --cases mass-0.5kg,mass-5kg --quick",
         _cmd_suite,
     )
-    sp.add_argument("--out", required=True, help="output directory (created if missing)")
-    sp.add_argument("--quick", action="store_true", help="runs a sixth as long, for tests")
+    _add_out_quick(sp, "runs a sixth as long, for tests")
     sp.add_argument("--seeds", default="0:3", help="START:STOP (STOP excluded) or a comma list, default 0:3")
     sp.add_argument("--cases", default=None, help="comma list of case names (default: all)")
-    sp.add_argument("--workers", type=int, default=_DEFAULT_WORKERS, help=_WORKERS_HELP)
-    sp.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help=_SET_HELP)
+    _add_workers_set(sp)
 
 
 def _add_animate(sub) -> None:

@@ -11,17 +11,14 @@ command line)
 ``DIR/sweep.json``, ``DIR/sweep.md``, ``DIR/sweep.png``
     per combination, over seeds: median, quartiles, min, worst of each metric, failures, throughput.
 
-Determinism: the scenario seed of a task is the ``--seeds`` value itself (not a stream spawned from
-a root seed), so task ``plant.mass=3.0,seed=7`` runs exactly what ``genfuzzy run experiment.toml
---set plant.mass=3.0 --set seed=7`` runs, whatever the backend, the number of workers or the order
-in which tasks finish; the run spawns its own independent streams (warm start, GA, noise) from it.
-Every combination sees the same seeds, so differences between combinations are paired comparisons.
-The aggregate is computed only from the task files, read in order of task id, so it is the same
-for any number of workers and either backend, except the timing entries (see :func:`without_timing`).
-Bit for bit, whatever the BLAS thread variables of the processes: BLAS splits its sums by thread,
-so a different count would move the last bits (about 1e-15) and the online loop would carry them on,
-but :func:`genfuzzy.loop.run_online` pins BLAS to one thread. Each task file records the variables
-``OMP_NUM_THREADS``, ``OPENBLAS_NUM_THREADS`` and ``MKL_NUM_THREADS`` where it ran.
+Determinism: a task's scenario seed is the seed itself (not a stream spawned from a root seed),
+so task ``plant.mass=3.0,seed=7`` runs exactly what ``genfuzzy run experiment.toml --set
+plant.mass=3.0 --set seed=7`` runs, on either backend, with any number of workers, in any order;
+every combination sees the same seeds, so differences between combinations are paired. The
+aggregate comes from the task files alone, read in task-id order: it is the same for any workers
+and backend but for the timing entries (:func:`without_timing`). The loop pins BLAS to one
+thread, so the bits do not depend on the processes' BLAS thread variables either (each task file
+records them).
 """
 
 from __future__ import annotations
