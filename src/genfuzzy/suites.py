@@ -100,8 +100,7 @@ SUITE_CASES = {
     },
     "friction-half": {"disturbance": [{"time": 60.0, "friction": 0.25}]},
     "friction-double": {"disturbance": [{"time": 60.0, "friction": 1.0}]},
-    # With a noisy sensor the user switches the measurement filter on (without it: see the
-    # README's choices study, noise 0.005 rad ends near 0.28 rad).
+    # With a noisy sensor the measurement filter is on (see the design notes).
     "noise-0.001": {
         "noise_std": 0.001,
         "measurement_filter": 10.0,
@@ -119,8 +118,7 @@ SUITE_CASES = {
         "reference": {"shape": "steps", "amplitude": 1.2, "step_time": 5.0},
         "disturbance": [{"time": 60.0, "mass": 3.0}],
     },
-    # At 20 ms per sample the user keeps one GA generation per sample (one took 9-15 ms per sample
-    # in the suite, two runs at a time; two would take about the whole period; README, suite).
+    # At 20 ms per sample one GA generation per sample fits the period (see the design notes).
     "dt-0.02": {
         "dt": 0.02,
         "identifier": {"generations_per_sample": 1},
