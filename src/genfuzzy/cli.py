@@ -349,12 +349,7 @@ def _cmd_paper(args) -> int:
     from .experiments import identification_experiment, write_identification, write_json
     from .identification import IdentifierConfig
     from .report import write_paper_report
-<<<<<<< HEAD
-    from .scenarios import apply_overrides
     from .suites import paper_scenarios
-=======
-    from .suites import paper_scenarios
->>>>>>> cli
 
     seeds = _parse_seeds(args.seeds) if args.seeds else [args.seed]
     scenarios = _scenario_set(paper_scenarios, args)
@@ -404,17 +399,9 @@ def _cmd_paper(args) -> int:
 
 
 def _cmd_compare(args) -> int:
-<<<<<<< HEAD
-    from .experiments import run_scenario, write_json
-    from .plots import plot_overlay
-    from .report import metrics_table
-    from .scenarios import apply_overrides
-    from .suites import compare_scenarios
-=======
     from .experiments import compare_figures, run_scenario, write_json
     from .report import write_compare_report
     from .suites import compare_scenarios
->>>>>>> cli
 
     scenarios = _scenario_set(compare_scenarios, args)
     out = _prepare_out(args.out)
@@ -463,106 +450,9 @@ def _cmd_animate(args) -> int:
     return 0
 
 
-<<<<<<< HEAD
-def write_suite_report(out: Path, data: dict, scenarios: dict) -> list[str]:
-    """The suite's verdicts into ``data["cases"]``, a period-RMSE figure per case
-    (``<case>.png``), ``summary.json`` and ``report.md`` in ``out``; returns the report's lines.
-
-    ``data``: the suite's summary (``seeds``, ``scenarios`` and ``exact_inverse`` by run name),
-    so a report can be rebuilt from a ``summary.json`` and the suite's scenarios alone."""
-    from .experiments import write_json
-    from .plots import plot_case_periods
-    from .report import metrics_table, seed_statistics
-    from .suites import suite_verdict
-
-    seeds = data["seeds"]
-    lines = [
-        "# genfuzzy suite: how far the controller generalizes",
-        "",
-        f"Seeds {seeds}. Target: recovery within 3 reference periods to a final RMSE of at most "
-        "0.05 rad with noise, 0.03 rad without. Every case is listed, passing or not. The "
-        "exact-model inverse (equation (1) with the true parameters, a pure feedforward: the bound "
-        "of the comparison) is run once per case through the same scenario, measured by the same "
-        "metrics; it is not judged.",
-        "",
-        "| case | RMSE final median / worst | recovery (s) median / worst | seeds passing | "
-        "exact-model inverse: final, recovery (s) | why not |",
-        "|---|---|---|---|---|---|",
-    ]
-    data["cases"] = {}
-    final = seed_statistics(data["scenarios"], "rmse_final")
-    rec = seed_statistics(data["scenarios"], "recovery_time_s")
-    figures = []
-    for name, sc in scenarios.items():
-        bound = data["exact_inverse"].get(f"{name}@exact-inverse")
-        runs = {
-            s: data["scenarios"][f"{name}@seed{s}"] for s in seeds if f"{name}@seed{s}" in data["scenarios"]
-        }
-        verdicts = [(s, *suite_verdict(name, summary, sc, bound=bound)) for s, summary in runs.items()]
-        passing = sum(v[1] for v in verdicts)
-        why = "; ".join(f"seed {s}: {reason}" for s, ok, reason in verdicts if not ok)
-        data["cases"][name] = {
-            "passing": passing,
-            "runs": len(verdicts),
-            "reasons": why,
-            "rmse_final": final.get(name),
-            "recovery_time_s": rec.get(name),
-        }
-        f, r = final.get(name, {}), rec.get(name, {})
-        if bound is not None:
-            data["cases"][name]["exact_inverse"] = {
-                "rmse_final": bound.get("rmse_final"),
-                "recovery_time_s": bound.get("recovery_time_s"),
-                "status": bound.get("status"),
-            }
-        if runs:
-            plot_case_periods(
-                {f"seed {s}" + ("" if ok else ", fails"): runs[s] for s, ok, _ in verdicts},
-                out / f"{name}.png",
-                title=f"{name}: {passing} of {len(verdicts)} seeds pass",
-                period=sc.loop.reference.period,
-                disturbances=sc.loop.disturbances,
-                bound=bound,
-            )
-            figures.append(name)
-
-        def fmt(v):
-            return "never" if v is None else f"{v:.3g}"
-
-        exact_cell = (
-            "-" if bound is None else f"{fmt(bound.get('rmse_final'))}, {fmt(bound.get('recovery_time_s'))}"
-        )
-        lines.append(
-            f"| {name} | {fmt(f.get('median'))} / {fmt(f.get('worst'))} | {fmt(r.get('median'))} / "
-            f"{fmt(r.get('worst'))} | {passing} of {len(verdicts)} | {exact_cell} | {why or '-'} |"
-        )
-    lines += ["", "## Every case: RMSE per reference period", ""]
-    lines += [
-        "Each run's tracking RMSE over every reference period beside its recovery threshold (twice "
-        "its nominal RMSE, dashed) and the exact-model inverse's (black); a run recovers in time "
-        "when every period ending after the grey line is below its dashed line.",
-        "",
-    ]
-    lines += [f"![{name}]({name}.png)" for name in figures]
-    lines += ["", "## Every run", "", metrics_table(data["scenarios"]), ""]
-    for name in scenarios:
-        for s in seeds:
-            key = f"{name}@seed{s}"
-            if (out / f"{key}.png").exists():
-                lines.append(f"![{key}]({key}.png)")
-    write_json(out / "summary.json", data)
-    (out / "report.md").write_text("\n".join(lines) + "\n")
-    return lines
-
-
-def _cmd_suite(args) -> int:
-    from .scenarios import apply_overrides
-    from .suites import SUITE_CASES, suite_scenarios
-=======
 def _cmd_suite(args) -> int:
     from .report import write_suite_report
     from .suites import SUITE_CASES, suite_scenarios
->>>>>>> cli
 
     seeds = _parse_seeds(args.seeds)
     cases = None if not args.cases else args.cases.split(",")

@@ -28,27 +28,13 @@ from .identification import (
     regressor_targets,
     valid_indices,
 )
-<<<<<<< HEAD
 from .loop import run_online
-from .plant import ArmParams
-from .results import SAMPLE_TIME_KEYS, RunResult
-from .runlog import COLUMNS, FIELDS, RunStats, StreamLog, timeseries_rows
-from .scenarios import Scenario
-=======
-from .loop import (
-    SAMPLE_TIME_KEYS,
-    ExcitationConfig,
-    RunResult,
-    excitation_data,
-    excitation_voltage,
-    run_online,
-)
 from .metrics import TRACKING_KEYS, seed_statistics
 from .plant import ArmParams
+from .results import SAMPLE_TIME_KEYS, RunResult
 from .runlog import COLUMNS, FIELDS, RunStats, StreamLog, pose_angle, timeseries_rows
 from .scenarios import Scenario
 from .suites import suite_verdict
->>>>>>> cli
 
 __all__ = [
     "pose_output",
