@@ -257,7 +257,7 @@ def test_linear_kernel_on_the_online_identifier():
     "shape", [dict(P=1, R=1, n=1, N=1), dict(P=3, R=7, n=4, N=90), dict(P=2, R=5, n=6, N=3)]
 )
 def test_compiled_linear_evaluation_equals_dense_reference(width, shape):
-    from genfuzzy.tsk import evaluate_linear, evaluate_linear_reference
+    from genfuzzy.fuzzy import evaluate_linear, evaluate_linear_reference
 
     rng = np.random.default_rng(18)
     C, W, Y0, A0, X, _ = _linear_case(rng, width=width, **shape)

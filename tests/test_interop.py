@@ -272,8 +272,8 @@ def test_from_fll_rejects_what_it_cannot_represent():
 
 def test_first_order_system_exports_linear_terms_that_fuzzylite_reproduces():
     fl = pytest.importorskip("fuzzylite")
+    from genfuzzy.fuzzy import LinearFuzzySystem
     from genfuzzy.interop import from_fll, to_fll
-    from genfuzzy.tsk import LinearFuzzySystem
 
     rng = np.random.default_rng(11)
     R, n = 5, 3
@@ -296,3 +296,33 @@ def test_first_order_system_exports_linear_terms_that_fuzzylite_reproduces():
     back = from_fll(text)
     assert isinstance(back, LinearFuzzySystem)
     np.testing.assert_allclose(back(X), ours, rtol=1e-12, atol=1e-10)
+
+
+def test_fll_round_trip_keeps_the_order_of_the_rules():
+    """FLL folds the scaling into physical numbers (equal to rounding); the class is kept exactly."""
+    from genfuzzy.fuzzy import LinearFuzzySystem
+    from genfuzzy.interop import from_fll, to_fll
+
+    rng = np.random.default_rng(12)
+    zero = _genfuzzy_system(_Rules(rng, n_rules=6, n_inputs=3))
+    first = LinearFuzzySystem(
+        zero.centers,
+        zero.widths,
+        zero.outputs,
+        slopes=rng.normal(0, 3, (6, 3)),
+        input_offset=zero.input_offset,
+        input_scale=zero.input_scale,
+    )
+    X = np.vstack([_inputs_near_rules(zero, rng), zero.input_offset + zero.input_scale * 3.0])
+    for system in (zero, first):
+        back = from_fll(to_fll(system))
+        assert type(back) is type(system)
+        np.testing.assert_allclose(back(X), system(X), rtol=1e-12, atol=1e-10)
+    np.testing.assert_allclose(from_fll(to_fll(first)).slopes, first.slopes, rtol=1e-12, atol=1e-12)
+    text = to_fll(first)
+    mixed = text.replace(
+        text[text.index("  term: y1 Linear") : text.index("\n", text.index("  term: y1 Linear"))],
+        "  term: y1 Constant 1.0",
+    )
+    with pytest.raises(ValueError, match="Linear term 'y1' needs 4 numbers"):
+        from_fll(mixed)  # a rule base of both orders is refused, never read as one of them

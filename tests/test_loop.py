@@ -282,8 +282,8 @@ def test_catch_brakes_with_its_gain_and_discounts_the_window(monkeypatch, lead):
     """On a braking sample the command is the fuzzy inverse's voltage minus
     gain x (speed error + lead x its backward difference / dt); when a catch starts, the rows held
     until then weigh ``discount`` in the identifier's fits."""
+    from genfuzzy.fuzzy import evaluate_linear
     from genfuzzy.identification import Identifier
-    from genfuzzy.tsk import evaluate_linear
 
     seen_w = []
     original = Identifier.generation
@@ -458,8 +458,8 @@ def test_controller_average_is_the_mean_of_the_last_best_chromosomes(monkeypatch
     outputs, at that sample's query, of the best chromosomes of the last 3 samples (recomputed
     here one chromosome at a time with the public evaluator); 1 is the paper's copy of the best,
     bit-identical to the run without the setting."""
+    from genfuzzy.fuzzy import evaluate_linear
     from genfuzzy.identification import Identifier
-    from genfuzzy.tsk import evaluate_linear
 
     calls = []  # (query, best genes) of every best_output call
     original = Identifier.best_output
@@ -708,8 +708,8 @@ def test_detector_rescales_the_prior_by_the_least_squares_gain(monkeypatch):
     held at the detection times g = sum(u f) / sum(f f) over the rows pushed since, f the best
     chromosome's rules with the held consequents (recomputed here with the public evaluator);
     once the rescale has run out, the slow average goes on from the rescaled prior."""
+    from genfuzzy.fuzzy import evaluate_linear
     from genfuzzy.identification import Identifier
-    from genfuzzy.tsk import evaluate_linear
 
     calls = []
     original = Identifier.generation

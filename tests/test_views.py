@@ -8,12 +8,11 @@ import numpy as np
 import pytest
 
 from genfuzzy.experiments import run_scenario, view_figures
-from genfuzzy.fuzzy import FuzzySystem
+from genfuzzy.fuzzy import FuzzySystem, LinearFuzzySystem
 from genfuzzy.identification import regressor_rows
 from genfuzzy.loop import run_online
 from genfuzzy.reference import reference_trajectory
 from genfuzzy.scenarios import scenario_from_mapping
-from genfuzzy.tsk import LinearFuzzySystem
 from genfuzzy.views import RuleRecorder, RuleSnapshot, input_units
 
 TINY = {

@@ -8,12 +8,11 @@ here; the submodules hold the rest.
 __version__ = "0.1.0"
 
 from .experiments import run_scenario
-from .fuzzy import FuzzySystem
+from .fuzzy import FuzzySystem, LinearFuzzySystem
 from .identification import IdentifierConfig, identify
 from .loop import LoopConfig, RunResult, run_online
 from .plant import ArmParams, SingleLinkArm
 from .scenarios import Scenario, load_scenario
-from .tsk import LinearFuzzySystem
 
 __all__ = [
     "__version__",

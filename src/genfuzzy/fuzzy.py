@@ -1,4 +1,4 @@
-"""The fuzzy system of the inverse model (paper Section IV, equations 5-8).
+"""The fuzzy system of the inverse model (paper Section IV, equations 5-8), zero and first order.
 
 A system has R rules over n inputs. Rule L has, for every input i, a triangular membership function
 with center ``c_iL`` and full base width ``w_iL`` (equation 6),
@@ -6,10 +6,16 @@ with center ``c_iL`` and full base width ``w_iL`` (equation 6),
     mu_iL(x_i) = max(0, 1 - 2 |x_i - c_iL| / w_iL),
 
 which is 1 at the center and 0 from ``c_iL +/- w_iL / 2`` outwards; its firing is the product of
-its memberships (equation 7), and the output is the center average of the rules' output centers
-``y_L`` (equations 5 and 8),
+its memberships (equation 7), and the output is the center average of the rules' outputs
+(equations 5 and 8),
 
-    f(x) = sum_L y_L fire_L(x) / sum_L fire_L(x).
+    f(x) = sum_L g_L(x) fire_L(x) / sum_L fire_L(x).
+
+The paper's rules are zero order, ``g_L = y_L`` (:class:`FuzzySystem`). First-order rules
+(Takagi-Sugeno-Kang, beyond the paper; :class:`LinearFuzzySystem`) output
+``g_L(x) = y_L + a_L . (x - c_L)``: the inverse of the arm (equation 1) is linear in the angle's
+derivatives with angle-dependent coefficients, which a handful of first-order rules represent and
+dozens of constant rules only approximate. ``slopes = 0`` is the paper's system.
 
 Floating point: the membership is computed as ``1 - |x - c| * h`` with ``h = 2 / w``, the product in
 input order and the sums in rule order, identically in the plain reference
@@ -19,21 +25,30 @@ agree bit for bit.
 No rule fires
 -------------
 The paper is silent on a sample where every firing is exactly 0 (the sum is 0). Here the output
-is then the output center of the *nearest* rule, nearest meaning the smallest normalized Chebyshev
+is then the output of the *nearest* rule, nearest meaning the smallest normalized Chebyshev
 distance ``max_i 2 |x_i - c_iL| / w_iL`` (the factor by which the rule's widths would have to grow
 for it to fire; ties go to the lowest rule index). An inverse controller thus still produces a
-sensible voltage just outside the region it has learned instead of 0 V, and every output lies
-within the range of the output centers. Such samples are reported: ``return_unfired``
-of :func:`evaluate_population` gives the mask, :func:`population_cost` the count per chromosome.
+sensible voltage just outside the region it has learned instead of 0 V. Such samples are reported:
+``return_unfired`` of :func:`evaluate_population` gives the mask, :func:`population_cost` the count
+per chromosome.
 
 Gene layout
 -----------
 The genetic algorithm works on flat float64 gene vectors of ``G = 2 R n + R`` genes (780 for
 R = 60, n = 6): ``[centers (R n, rule-major), widths (R n, rule-major), outputs (R)]``; see
-:func:`encode` and :func:`decode`, which take a leading population axis.
+:func:`encode` and :func:`decode`, which take a leading population axis. First-order chromosomes
+append the slopes (R n, rule-major): :func:`encode_linear`, :func:`decode_linear`.
 
 The evaluation functions trust the caller for the widths (positive, with ``2 / w`` finite: the GA
-repairs them); :class:`FuzzySystem` validates everything at its boundary.
+repairs them); the system classes validate everything at their boundary.
+
+Rule-table files
+----------------
+``save`` writes a JSON rule table tagged with its class (``"format"``: :data:`FORMAT_TAG` or
+:data:`LINEAR_FORMAT_TAG`); :func:`load_system` returns an instance of the class a file was saved
+from, and each class's ``load`` refuses a table of the other order, so slopes are never dropped or
+invented. A first-order table tagged :data:`FORMAT_TAG` with ``"consequent": "linear"`` (or slopes
+in its rules) is read as first order.
 """
 
 from __future__ import annotations
@@ -47,22 +62,40 @@ from typing import Any
 import numpy as np
 
 from . import _kernels
+from ._kernels import nearest_rule
+
+if _kernels.HAVE_NUMBA:
+    import numba
 
 __all__ = [
+    "FORMAT_TAG",
     "FORMAT_VERSION",
     "FuzzySystem",
+    "LINEAR_FORMAT_TAG",
+    "LinearFuzzySystem",
     "decode",
+    "decode_linear",
     "encode",
+    "encode_linear",
+    "evaluate_linear",
+    "evaluate_linear_reference",
     "evaluate_population",
     "evaluate_population_reference",
+    "load_system",
     "n_genes",
+    "n_genes_linear",
+    "normalized_firing",
     "population_cost",
+    "system_from_dict",
     "triangular_membership",
 ]
 
-#: Version of the JSON rule-table format written by :meth:`FuzzySystem.save`.
+#: Version of the JSON rule-table format written by ``save`` (both orders).
 FORMAT_VERSION = 1
-_FORMAT_NAME = "genfuzzy.FuzzySystem"
+#: ``"format"`` of a zero-order rule table (:class:`FuzzySystem`).
+FORMAT_TAG = "genfuzzy.FuzzySystem"
+#: ``"format"`` of a first-order rule table (:class:`LinearFuzzySystem`).
+LINEAR_FORMAT_TAG = "genfuzzy.LinearFuzzySystem"
 
 
 # ----------------------------------------------------------------------------------------------
@@ -148,6 +181,31 @@ def decode(genes, n_rules: int, n_inputs: int) -> tuple[np.ndarray, np.ndarray, 
     widths = np.ascontiguousarray(g[..., R * n : 2 * R * n].reshape(*lead, R, n))
     outputs = np.ascontiguousarray(g[..., 2 * R * n :])
     return centers, widths, outputs
+
+
+def n_genes_linear(n_rules: int, n_inputs: int) -> int:
+    """Genes of a first-order chromosome, ``2 R n + R + R n``: the zero-order layout, then slopes."""
+    return n_genes(n_rules, n_inputs) + n_rules * n_inputs
+
+
+def encode_linear(centers, widths, outputs, slopes) -> np.ndarray:
+    """Genes (..., G) of first-order rules: :func:`encode`'s layout, then the slopes (..., R, n) rule-major."""
+    slopes = np.asarray(slopes, dtype=np.float64)
+    return np.concatenate(
+        [encode(centers, widths, outputs), slopes.reshape(slopes.shape[:-2] + (-1,))], axis=-1
+    )
+
+
+def decode_linear(genes, n_rules: int, n_inputs: int):
+    """Inverse of :func:`encode_linear`: centers, widths (..., R, n), outputs (..., R), slopes (..., R, n)."""
+    genes = np.asarray(genes, dtype=np.float64)
+    g0 = n_genes(n_rules, n_inputs)
+    if genes.shape[-1] != n_genes_linear(n_rules, n_inputs):
+        raise ValueError(
+            f"genes must have {n_genes_linear(n_rules, n_inputs)} entries, got {genes.shape[-1]}"
+        )
+    c, w, y = decode(genes[..., :g0], n_rules, n_inputs)
+    return c, w, y, genes[..., g0:].reshape(genes.shape[:-1] + (n_rules, n_inputs))
 
 
 # ----------------------------------------------------------------------------------------------
@@ -280,6 +338,105 @@ def evaluate_population_reference(centers, widths, outputs, inputs, *, return_un
     return (out, unfired) if return_unfired else out
 
 
+def normalized_firing(centers, widths, X) -> tuple[np.ndarray, np.ndarray]:
+    """Dense normalized firing with the nearest-rule fallback, plain NumPy.
+
+    Parameters
+    ----------
+    centers, widths : (P, R, n) ndarray
+    X : (N, n) ndarray
+        Normalized inputs.
+
+    Returns
+    -------
+    phi : (P, N, R) ndarray
+        ``fire_L / sum_L fire_L``; rows sum to one (all weight on the nearest rule where none fires).
+    unfired : (P, N) bool ndarray
+    """
+    d = np.abs(X[None, None, :, :] - centers[:, :, None, :]) * (2.0 / widths[:, :, None, :])  # (P,R,N,n)
+    fire = np.prod(np.maximum(0.0, 1.0 - d), axis=-1)  # (P, R, N)
+    total = fire.sum(axis=1)  # (P, N)
+    phi = np.zeros_like(fire)
+    ok = total > 0
+    np.divide(fire, total[:, None, :], out=phi, where=ok[:, None, :])
+    nearest = np.argmin(d.max(axis=-1), axis=1)  # (P, N), ties -> lowest index
+    p_idx, n_idx = np.nonzero(~ok)
+    phi[p_idx, nearest[p_idx, n_idx], n_idx] = 1.0
+    return np.transpose(phi, (0, 2, 1)), (~ok)
+
+
+def evaluate_linear(centers, widths, outputs, slopes, inputs, *, return_unfired: bool = False):
+    """Outputs (P, N) of P first-order systems on N normalized samples, nearest-rule fallback included.
+
+    Parameters
+    ----------
+    centers, widths, slopes : (P, R, n) array_like
+        Slopes ``a_L`` in output units per normalized input unit.
+    outputs : (P, R) array_like
+    inputs : (N, n) array_like
+    return_unfired : bool
+        Also return the (P, N) mask of samples where no rule fired.
+
+    Compiled when numba is present; equal to :func:`evaluate_linear_reference` to rounding.
+    """
+    c = np.ascontiguousarray(centers, dtype=np.float64)
+    w = np.ascontiguousarray(widths, dtype=np.float64)
+    y = np.ascontiguousarray(outputs, dtype=np.float64)
+    a = np.ascontiguousarray(slopes, dtype=np.float64)
+    x = np.ascontiguousarray(inputs, dtype=np.float64)
+    if not _kernels.HAVE_NUMBA:
+        return evaluate_linear_reference(c, w, y, a, x, return_unfired=return_unfired)
+    out, unfired = _evaluate_linear_jit(c, w, y, a, x)
+    return (out, unfired) if return_unfired else out
+
+
+def evaluate_linear_reference(centers, widths, outputs, slopes, inputs, *, return_unfired: bool = False):
+    """:func:`evaluate_linear` by dense NumPy broadcasting: the oracle, and the path without numba."""
+    c = np.asarray(centers, dtype=np.float64)
+    a = np.asarray(slopes, dtype=np.float64)
+    y = np.asarray(outputs, dtype=np.float64)
+    x = np.asarray(inputs, dtype=np.float64)
+    phi, unfired = normalized_firing(c, np.asarray(widths, dtype=np.float64), x)  # (P, N, R)
+    rule_out = y[:, None, :] + np.einsum("prj,psrj->psr", a, x[None, :, None, :] - c[:, None, :, :])
+    out = np.einsum("psr,psr->ps", phi, rule_out)
+    return (out, unfired) if return_unfired else out
+
+
+if _kernels.HAVE_NUMBA:
+
+    @numba.njit(cache=True)
+    def _evaluate_linear_jit(c, w, y, a, x):
+        """Outputs (P, N) and unfired mask (P, N): firing, nearest-rule fallback, rule outputs."""
+        P, R, n = c.shape
+        N = x.shape[0]
+        out = np.empty((P, N))
+        unfired = np.zeros((P, N), dtype=np.bool_)
+        fire = np.empty(R)
+        for p in range(P):
+            for s in range(N):
+                total = 0.0
+                for r in range(R):
+                    f = 1.0
+                    for i in range(n):
+                        f *= max(1.0 - abs(x[s, i] - c[p, r, i]) * (2.0 / w[p, r, i]), 0.0)
+                    fire[r] = f
+                    total += f
+                if total == 0.0:
+                    unfired[p, s] = True
+                    fire[:] = 0.0
+                    fire[nearest_rule(x[s], c[p], 2.0 / w[p])] = 1.0
+                    total = 1.0
+                acc = 0.0
+                for r in range(R):
+                    if fire[r] != 0.0:
+                        v = y[p, r]
+                        for i in range(n):
+                            v += a[p, r, i] * (x[s, i] - c[p, r, i])
+                        acc += (fire[r] / total) * v
+                out[p, s] = acc
+        return out, unfired
+
+
 # ----------------------------------------------------------------------------------------------
 # One fuzzy system with its input scaling, saved as a JSON rule table
 # ----------------------------------------------------------------------------------------------
@@ -333,6 +490,8 @@ class FuzzySystem:
     output_name: str = "y"
     metadata: dict = field(default_factory=dict)
 
+    _format_tag = FORMAT_TAG  # the "format" of its rule table (a class attribute, not a field)
+
     def __post_init__(self):
         c = np.asarray(self.centers)
         if c.ndim != 2 or c.shape[0] < 1 or c.shape[1] < 1:
@@ -366,7 +525,7 @@ class FuzzySystem:
 
     def __repr__(self) -> str:
         return (
-            f"FuzzySystem(n_rules={self.n_rules}, n_inputs={self.n_inputs}, "
+            f"{type(self).__name__}(n_rules={self.n_rules}, n_inputs={self.n_inputs}, "
             f"input_names={self.input_names!r}, output_name={self.output_name!r})"
         )
 
@@ -386,12 +545,14 @@ class FuzzySystem:
             raise ValueError(f"x must have shape (N, {n}) or ({n},), got {xa.shape}")
         if not np.all(np.isfinite(xa)):
             raise ValueError("x must be finite")
-        out, unfired = evaluate_population(
-            self.centers, self.widths, self.outputs, np.atleast_2d(self.normalize(xa)), return_unfired=True
-        )
+        out, unfired = self._evaluate_normalized(np.atleast_2d(self.normalize(xa)))
         if xa.ndim == 1:
             out, unfired = float(out[0]), bool(unfired[0])
         return (out, unfired) if return_unfired else out
+
+    def _evaluate_normalized(self, xn: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Outputs (N,) and the unfired mask (N,) at normalized inputs xn (N, n)."""
+        return evaluate_population(self.centers, self.widths, self.outputs, xn, return_unfired=True)
 
     def __call__(self, x):
         """Output for physical inputs x (N, n) -> (N,), or x (n,) -> float."""
@@ -402,6 +563,11 @@ class FuzzySystem:
     def to_genes(self) -> np.ndarray:
         """The chromosome of this system, (2 R n + R,); see :func:`encode`."""
         return encode(self.centers, self.widths, self.outputs)
+
+    @classmethod
+    def _rule_arrays(cls, genes: np.ndarray, n_rules: int, n_inputs: int) -> dict:
+        c, w, y = decode(genes, n_rules, n_inputs)
+        return {"centers": c, "widths": w, "outputs": y}
 
     @classmethod
     def from_genes(
@@ -416,15 +582,12 @@ class FuzzySystem:
         output_name: str = "y",
         metadata: dict | None = None,
     ) -> FuzzySystem:
-        """The system of one chromosome (2 R n + R,), with its input scaling."""
+        """The system of one chromosome (its class's layout: :func:`encode` or :func:`encode_linear`)."""
         genes = np.asarray(genes, dtype=np.float64)
         if genes.ndim != 1:
             raise ValueError(f"genes must be one chromosome (G,), got shape {genes.shape}")
-        c, w, y = decode(genes, n_rules, n_inputs)
         return cls(
-            c,
-            w,
-            y,
+            **cls._rule_arrays(genes, n_rules, n_inputs),
             input_offset=input_offset,
             input_scale=input_scale,
             input_names=input_names,
@@ -435,9 +598,15 @@ class FuzzySystem:
     # -- JSON rule table ------------------------------------------------------------------------
 
     def to_dict(self) -> dict:
-        """JSON-ready rule table: per rule its centers, widths and output; scaling; metadata."""
+        """JSON-ready rule table: its class's format tag, per rule its parameters, scaling, metadata."""
+        rules = [
+            {"centers": c, "widths": w, "output": y}
+            for c, w, y in zip(
+                self.centers.tolist(), self.widths.tolist(), self.outputs.tolist(), strict=True
+            )
+        ]
         return {
-            "format": _FORMAT_NAME,
+            "format": self._format_tag,
             "version": FORMAT_VERSION,
             "n_rules": self.n_rules,
             "n_inputs": self.n_inputs,
@@ -445,66 +614,19 @@ class FuzzySystem:
             "output_name": self.output_name,
             "input_scaling": {"offset": self.input_offset.tolist(), "scale": self.input_scale.tolist()},
             "metadata": _json_ready(self.metadata),
-            "rules": [
-                {"centers": c, "widths": w, "output": y}
-                for c, w, y in zip(
-                    self.centers.tolist(), self.widths.tolist(), self.outputs.tolist(), strict=True
-                )
-            ],
+            "rules": rules,
         }
 
     @classmethod
     def from_dict(cls, data: dict) -> FuzzySystem:
-        """Inverse of :meth:`to_dict`; validates everything and raises ValueError on bad data."""
-        if not isinstance(data, dict):
-            raise ValueError(f"a fuzzy system must be a JSON object, got {type(data).__name__}")
-        if data.get("format") != _FORMAT_NAME:
-            raise ValueError(
-                f"not a fuzzy system: 'format' must be {_FORMAT_NAME!r}, got {data.get('format')!r}"
-            )
-        if data.get("version") != FORMAT_VERSION:
-            raise ValueError(
-                f"unsupported fuzzy-system format version {data.get('version')!r} "
-                f"(this genfuzzy reads version {FORMAT_VERSION})"
-            )
-        missing = [k for k in ("n_rules", "n_inputs", "input_scaling", "rules") if k not in data]
-        if missing:
-            raise ValueError(f"fuzzy system is missing {', '.join(map(repr, missing))}")
-        scaling = data["input_scaling"]
-        if not isinstance(scaling, dict) or not {"offset", "scale"} <= scaling.keys():
-            raise ValueError("'input_scaling' must be an object with 'offset' and 'scale'")
-        R, n = data["n_rules"], data["n_inputs"]
-        n_genes(R, n)  # positive integers
-        rules = data["rules"]
-        if not isinstance(rules, list) or len(rules) != R:
-            got = len(rules) if isinstance(rules, list) else type(rules).__name__
-            raise ValueError(f"'rules' must be a list of n_rules = {R} rules, got {got}")
-        for L, rule in enumerate(rules):
-            if not isinstance(rule, dict) or not {"centers", "widths", "output"} <= rule.keys():
-                raise ValueError(f"rule {L} must be an object with 'centers', 'widths' and 'output'")
-        centers = [_numbers(r["centers"], f"rule {L} centers") for L, r in enumerate(rules)]
-        widths = [_numbers(r["widths"], f"rule {L} widths") for L, r in enumerate(rules)]
-        outputs = [_number(r["output"], f"rule {L} output") for L, r in enumerate(rules)]
-        for L in range(R):
-            if len(centers[L]) != n or len(widths[L]) != n:
-                raise ValueError(
-                    f"rule {L} must have n_inputs = {n} centers and widths, "
-                    f"got {len(centers[L])} and {len(widths[L])}"
-                )
-        metadata = data.get("metadata", {})
-        names = data.get("input_names", [])
-        if not isinstance(names, list) or not all(isinstance(x, str) for x in names):
-            raise ValueError(f"'input_names' must be a list of strings, got {names!r:.80}")
-        return cls(
-            centers=_checked_array(centers, "centers", (R, n)),
-            widths=_checked_array(widths, "widths", (R, n), positive=True),
-            outputs=outputs,
-            input_offset=_numbers(scaling["offset"], "input_scaling offset"),
-            input_scale=_numbers(scaling["scale"], "input_scaling scale"),
-            input_names=tuple(names),
-            output_name=data.get("output_name", "y"),
-            metadata=metadata,
-        )
+        """Inverse of :meth:`to_dict`; ValueError on bad data or on a table of the other order.
+
+        :func:`system_from_dict` takes a table of either order.
+        """
+        found = _table_class(data)
+        if found is not cls:
+            raise ValueError(_other_order(cls, found))
+        return cls(**_table_fields(data, linear=found is LinearFuzzySystem))
 
     def save(self, path: str | PathLike) -> None:
         """Write the rule table as JSON (one rule per line; floats round-trip exactly)."""
@@ -521,24 +643,178 @@ class FuzzySystem:
 
     @classmethod
     def load(cls, path: str | PathLike) -> FuzzySystem:
-        """Read a rule table written by :meth:`save`; ValueError on a corrupted or invalid file."""
-        try:
-            with open(path, encoding="utf-8") as fh:
-                text = fh.read()
-        except UnicodeDecodeError:
-            raise ValueError(
-                f"{path}: not a fuzzy-system JSON file (not UTF-8 text; a binary file?)"
-            ) from None
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise ValueError(
-                f"{path}: not a valid fuzzy-system JSON file (truncated or corrupted?): {exc}"
-            ) from exc
+        """Read a rule table of this class written by :meth:`save` (see :func:`load_system`).
+
+        ValueError on a corrupted or invalid file, or on a table of the other order.
+        """
+        data = _read_table(path)
         try:
             return cls.from_dict(data)
         except ValueError as exc:
             raise ValueError(f"{path}: {exc}") from exc
+
+
+@dataclass(frozen=True, eq=False, repr=False)
+class LinearFuzzySystem(FuzzySystem):
+    """A :class:`FuzzySystem` with first-order rules: rule L outputs ``y_L + a_L . (x_n - c_L)``.
+
+    ``x_n`` are the normalized inputs. ``slopes`` (R, n), the ``a_L``, are in output units per
+    normalized input unit; None means zero (the zero-order system's outputs, in this class).
+    """
+
+    slopes: np.ndarray | None = None
+
+    _format_tag = LINEAR_FORMAT_TAG
+
+    def __post_init__(self):
+        super().__post_init__()
+        slopes = np.zeros(self.centers.shape) if self.slopes is None else self.slopes
+        object.__setattr__(self, "slopes", _checked_array(slopes, "slopes", self.centers.shape))
+
+    def _evaluate_normalized(self, xn: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        out, unfired = evaluate_linear(
+            self.centers[None],
+            self.widths[None],
+            self.outputs[None],
+            self.slopes[None],
+            xn,
+            return_unfired=True,
+        )
+        return out[0], unfired[0]
+
+    def to_genes(self) -> np.ndarray:
+        """The chromosome of this system, (2 R n + R + R n,); see :func:`encode_linear`."""
+        return encode_linear(self.centers, self.widths, self.outputs, self.slopes)
+
+    @classmethod
+    def _rule_arrays(cls, genes: np.ndarray, n_rules: int, n_inputs: int) -> dict:
+        c, w, y, a = decode_linear(genes, n_rules, n_inputs)
+        return {"centers": c, "widths": w, "outputs": y, "slopes": a}
+
+    def to_dict(self) -> dict:
+        data = super().to_dict()
+        for rule, a in zip(data["rules"], self.slopes.tolist(), strict=True):
+            rule["slopes"] = a
+        return data
+
+
+def system_from_dict(data: dict) -> FuzzySystem:
+    """The system of a rule table of either order, as an instance of the class that wrote it."""
+    cls = _table_class(data)
+    return cls(**_table_fields(data, linear=cls is LinearFuzzySystem))
+
+
+def load_system(path: str | PathLike) -> FuzzySystem:
+    """Read a rule-table file of either order: a :class:`FuzzySystem` or a :class:`LinearFuzzySystem`.
+
+    The class is the one the file was saved from (its ``"format"`` tag); ValueError on a corrupted
+    or invalid file.
+    """
+    data = _read_table(path)
+    try:
+        return system_from_dict(data)
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from exc
+
+
+def _read_table(path) -> Any:
+    """The parsed JSON of a rule-table file; ValueError naming the path if it is not JSON text."""
+    try:
+        with open(path, encoding="utf-8") as fh:
+            text = fh.read()
+    except UnicodeDecodeError:
+        raise ValueError(f"{path}: not a fuzzy-system JSON file (not UTF-8 text; a binary file?)") from None
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ValueError(
+            f"{path}: not a valid fuzzy-system JSON file (truncated or corrupted?): {exc}"
+        ) from exc
+
+
+def _table_class(data) -> type:
+    """The class a rule table holds: by its format tag; a zero-order tag with slopes is first order."""
+    if not isinstance(data, dict):
+        raise ValueError(f"a fuzzy system must be a JSON object, got {type(data).__name__}")
+    tag = data.get("format")
+    if tag not in (FORMAT_TAG, LINEAR_FORMAT_TAG):
+        raise ValueError(
+            f"not a fuzzy system: 'format' must be {FORMAT_TAG!r} or {LINEAR_FORMAT_TAG!r}, got {tag!r}"
+        )
+    if data.get("version") != FORMAT_VERSION:
+        raise ValueError(
+            f"unsupported fuzzy-system format version {data.get('version')!r} "
+            f"(this genfuzzy reads version {FORMAT_VERSION})"
+        )
+    allowed = ("linear",) if tag == LINEAR_FORMAT_TAG else ("constant", "linear")
+    consequent = data.get("consequent", allowed[0])
+    if consequent not in allowed:
+        raise ValueError(f"'consequent' must be one of {allowed} in a {tag!r} table, got {consequent!r}")
+    rules = data.get("rules")
+    with_slopes = isinstance(rules, list) and any(isinstance(r, dict) and "slopes" in r for r in rules)
+    linear = tag == LINEAR_FORMAT_TAG or consequent == "linear" or with_slopes
+    return LinearFuzzySystem if linear else FuzzySystem
+
+
+def _other_order(cls: type, found: type) -> str:
+    if found is LinearFuzzySystem:
+        return (
+            f"the table holds a first-order system (slopes), which {cls.__name__} would drop: "
+            "read it with LinearFuzzySystem.load or genfuzzy.fuzzy.load_system"
+        )
+    return (
+        f"the table holds a zero-order system (no slopes), not a {cls.__name__}: "
+        "read it with FuzzySystem.load or genfuzzy.fuzzy.load_system"
+    )
+
+
+def _table_fields(data: dict, *, linear: bool) -> dict:
+    """Validated constructor arguments of a rule table (with ``slopes`` if ``linear``)."""
+    missing = [k for k in ("n_rules", "n_inputs", "input_scaling", "rules") if k not in data]
+    if missing:
+        raise ValueError(f"fuzzy system is missing {', '.join(map(repr, missing))}")
+    scaling = data["input_scaling"]
+    if not isinstance(scaling, dict) or not {"offset", "scale"} <= scaling.keys():
+        raise ValueError("'input_scaling' must be an object with 'offset' and 'scale'")
+    R, n = data["n_rules"], data["n_inputs"]
+    n_genes(R, n)  # positive integers
+    rules = data["rules"]
+    if not isinstance(rules, list) or len(rules) != R:
+        got = len(rules) if isinstance(rules, list) else type(rules).__name__
+        raise ValueError(f"'rules' must be a list of n_rules = {R} rules, got {got}")
+    for L, rule in enumerate(rules):
+        if not isinstance(rule, dict) or not {"centers", "widths", "output"} <= rule.keys():
+            raise ValueError(f"rule {L} must be an object with 'centers', 'widths' and 'output'")
+        if linear and "slopes" not in rule:
+            raise ValueError(f"rule {L} must have 'slopes' (a first-order table)")
+    centers = [_numbers(r["centers"], f"rule {L} centers") for L, r in enumerate(rules)]
+    widths = [_numbers(r["widths"], f"rule {L} widths") for L, r in enumerate(rules)]
+    outputs = [_number(r["output"], f"rule {L} output") for L, r in enumerate(rules)]
+    slopes = [_numbers(r["slopes"], f"rule {L} slopes") for L, r in enumerate(rules)] if linear else None
+    for L in range(R):
+        if len(centers[L]) != n or len(widths[L]) != n:
+            raise ValueError(
+                f"rule {L} must have n_inputs = {n} centers and widths, "
+                f"got {len(centers[L])} and {len(widths[L])}"
+            )
+        if linear and len(slopes[L]) != n:
+            raise ValueError(f"rule {L} must have n_inputs = {n} slopes, got {len(slopes[L])}")
+    names = data.get("input_names", [])
+    if not isinstance(names, list) or not all(isinstance(x, str) for x in names):
+        raise ValueError(f"'input_names' must be a list of strings, got {names!r:.80}")
+    fields = dict(
+        centers=_checked_array(centers, "centers", (R, n)),
+        widths=_checked_array(widths, "widths", (R, n), positive=True),
+        outputs=outputs,
+        input_offset=_numbers(scaling["offset"], "input_scaling offset"),
+        input_scale=_numbers(scaling["scale"], "input_scaling scale"),
+        input_names=tuple(names),
+        output_name=data.get("output_name", "y"),
+        metadata=data.get("metadata", {}),
+    )
+    if linear:
+        fields["slopes"] = slopes
+    return fields
 
 
 def _number(value, name: str) -> float:

@@ -29,8 +29,8 @@ import numpy as np
 
 from . import fuzzy
 from ._hybrid import fit_linear, fit_outputs
+from .fuzzy import LinearFuzzySystem, decode_linear, encode_linear, evaluate_linear, n_genes_linear
 from .genetic import GAConfig, GAState, ask, init_state, reevaluate, tell
-from .tsk import LinearFuzzySystem, decode_linear, encode_linear, evaluate_linear, n_genes_linear
 
 __all__ = [
     "RegressorSpec",

@@ -45,7 +45,7 @@ import re
 
 import numpy as np
 
-from .fuzzy import FuzzySystem
+from .fuzzy import FuzzySystem, LinearFuzzySystem
 from .plant import ArmParams, derivative, linearize
 
 __all__ = ["from_fll", "to_control_nlsys", "to_control_ss", "to_fll"]
@@ -220,7 +220,7 @@ def to_fll(system: FuzzySystem, name: str = "genfuzzy") -> str:
     if slopes is None:
         lines += [f"  term: y{rule + 1} Constant {_number(outputs[rule])}" for rule in range(n_rules)]
     else:
-        # First-order rules (genfuzzy.tsk): y_L + a_L . ((x - offset)/scale - c_L) is the FLL
+        # First-order rules (LinearFuzzySystem): y_L + a_L . ((x - offset)/scale - c_L) is the FLL
         # Linear term sum_i k_i x_i + k0 with k_i = a_Li / scale_i, k0 = y_L - a_L . (offset/scale + c_L).
         slopes = np.asarray(slopes, dtype=float)
         coef = slopes / scale[None, :]
@@ -398,8 +398,6 @@ def from_fll(text: str) -> FuzzySystem:
             widths[rule, i] = (c - a) / scale[i]
         outputs[rule] = output["terms"][out_term][0]
     if output.get("linear"):
-        from .tsk import LinearFuzzySystem
-
         slopes = np.empty((n_rules, n_inputs))
         for rule, (_, _, out_term) in enumerate(rules):
             k = output["terms"][out_term]

@@ -28,6 +28,7 @@ from threadpoolctl import threadpool_limits
 
 from . import fuzzy
 from . import plant as plant_mod
+from .fuzzy import evaluate_linear
 from .identification import (
     Identifier,
     IdentifierConfig,
@@ -40,7 +41,6 @@ from .identification import (
 from .plant import ArmParams, PlantDivergenceError, SingleLinkArm
 from .reference import DerivativeStream, LowPassFilter, ReferenceConfig, ReferenceStream
 from .runlog import ArrayLog
-from .tsk import evaluate_linear
 
 __all__ = [
     "Disturbance",
