@@ -1,8 +1,9 @@
 """One Gymnasium episode of the arm under the genetic-fuzzy inverse controller.
 
-Identifies an inverse model offline on open-loop excitation data (the warm start of
-:func:`genfuzzy.loop.run_online`, without the online learning), or loads a saved one, and runs
-``genfuzzy/SingleLinkArm-v0`` with it as the policy, printing the tracking RMSE::
+Identifies an inverse model offline on open-loop excitation data with the default regressor (the
+warm start of :func:`genfuzzy.loop.run_online`, without the online learning), or loads a saved one,
+and runs ``genfuzzy/SingleLinkArm-v0`` with it as the policy, printing the tracking RMSE. The
+regressor's lead (3) is the reference preview the policy needs in its observation::
 
     python examples/gym_episode.py                     # ~60 generations, then a 100 s episode
     python examples/gym_episode.py --generations 200 --save inverse.json
@@ -22,7 +23,7 @@ import numpy as np
 
 import genfuzzy.envs  # noqa: F401 (registers genfuzzy/SingleLinkArm-v0)
 from genfuzzy.envs import ENV_ID, FuzzyInversePolicy
-from genfuzzy.fuzzy import FuzzySystem
+from genfuzzy.fuzzy import FuzzySystem, load_system
 from genfuzzy.identification import (
     DEFAULT_REGRESSOR,
     IdentifierConfig,
@@ -41,7 +42,7 @@ MAX_VOLTAGE = 50.0  # V, the environment's default
 
 
 def train(generations: int, seed: int, episode_steps: int) -> FuzzySystem:
-    """Offline identification on 60 s of excitation, as genfuzzy.loop.warm_start does."""
+    """Offline identification on the default excitation (120 s), as genfuzzy.loop.warm_start does."""
     config = IdentifierConfig()  # DEFAULT_REGRESSOR: angle and its differences, hybrid least squares
     spec = config.regressor
     excitation_rng, identifier_rng = np.random.default_rng(seed).spawn(2)
@@ -49,13 +50,14 @@ def train(generations: int, seed: int, episode_steps: int) -> FuzzySystem:
     y = excitation_data(ArmParams(), DT, u)
     k = valid_indices(y.size, spec)
     X = regressor_rows(y, u, k, spec, DT)
-    t = regressor_targets(u, k)
-    # The controller's queries are known ahead (the reference), so the input normalization covers
-    # them too (outputs-only regressor: no voltage columns to leave unknown).
+    t = regressor_targets(u, k, spec)  # u(k - lead)
+    # The controller's queries (rows at k + lead) are known ahead (the reference), so the input
+    # normalization covers them too (outputs-only regressor: no voltage columns to leave unknown).
     pad = spec.max_lag + 2
-    _, yr = reference_trajectory(ReferenceConfig(), DT, episode_steps)
+    _, yr = reference_trajectory(ReferenceConfig(), DT, episode_steps + spec.lead)
     yr_h = np.concatenate([np.zeros(pad), yr])
-    queries = regressor_rows(yr_h, np.zeros_like(yr_h), pad + np.arange(episode_steps) + 1, spec, DT)
+    rows = pad + np.arange(episode_steps) + spec.lead
+    queries = regressor_rows(yr_h, np.zeros_like(yr_h), rows, spec, DT)
     scaling = fit_scaling(np.concatenate([X, queries]))
 
     def progress(generation, best_cost):
@@ -70,8 +72,8 @@ def train(generations: int, seed: int, episode_steps: int) -> FuzzySystem:
 
 def run_episode(system: FuzzySystem, steps: int, seed: int) -> tuple[float, int, str]:
     """Tracking RMSE (rad) of one episode, the steps it lasted and how it ended."""
-    env = gym.make(ENV_ID, max_episode_steps=steps, max_voltage=MAX_VOLTAGE)
     policy = FuzzyInversePolicy(system, DEFAULT_REGRESSOR, DT, voltage_limit=MAX_VOLTAGE)
+    env = gym.make(ENV_ID, max_episode_steps=steps, max_voltage=MAX_VOLTAGE, preview=policy.preview)
     observation, _ = env.reset(seed=seed)
     policy.reset()
     rewards = []
@@ -86,8 +88,8 @@ def run_episode(system: FuzzySystem, steps: int, seed: int) -> tuple[float, int,
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--system", help="load this FuzzySystem JSON instead of training")
-    parser.add_argument("--save", help="save the trained FuzzySystem to this JSON file")
+    parser.add_argument("--system", help="load this rule-table JSON (either order) instead of training")
+    parser.add_argument("--save", help="save the trained system to this JSON file")
     parser.add_argument("--generations", type=int, default=60, help="GA generations offline")
     parser.add_argument("--steps", type=int, default=2000, help="episode length in samples of 0.05 s")
     parser.add_argument("--seed", type=int, default=0)
@@ -95,7 +97,7 @@ def main() -> None:
 
     started = time.perf_counter()
     if args.system:
-        system = FuzzySystem.load(args.system)
+        system = load_system(args.system)
         print(f"loaded {args.system}")
     else:
         print(f"identifying the inverse offline ({args.generations} generations)")

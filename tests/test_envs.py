@@ -214,9 +214,9 @@ def test_policy_with_a_fuzzy_system_equals_the_sample_loop():
 
     spec, dt, n = DEFAULT_REGRESSOR, 0.05, 200
     pad = spec.max_lag + 2
-    _, yr = reference_trajectory(ReferenceConfig(), dt, n)
+    _, yr = reference_trajectory(ReferenceConfig(), dt, n + spec.lead)  # yr(0) .. yr(n + lead + 1)
     yr_h = np.concatenate([np.zeros(pad), yr])
-    queries = pad + np.arange(n) + 1
+    queries = pad + np.arange(n) + spec.lead  # the controller reads the reference lead samples ahead
     scaling = fit_scaling(regressor_rows(yr_h, np.zeros_like(yr_h), queries, spec, dt))
     rng = np.random.default_rng(5)
     system = FuzzySystem(
@@ -230,11 +230,11 @@ def test_policy_with_a_fuzzy_system_equals_the_sample_loop():
     u_h = np.zeros(pad + n + 1)
     thetas = [arm.state[0]]
     for k in range(n):
-        u_h[pad + k] = system.evaluate(regressor_rows(yr_h, u_h, pad + k + 1, spec, dt)[None, :])[0]
+        u_h[pad + k] = system.evaluate(regressor_rows(yr_h, u_h, pad + k + spec.lead, spec, dt)[None, :])[0]
         thetas.append(arm.step(u_h[pad + k]))
         u_h[pad + k] = arm.last_voltage
 
-    env = SingleLinkArmEnv(dt=dt, max_voltage=50.0)
+    env = SingleLinkArmEnv(dt=dt, max_voltage=50.0, preview=spec.lead)
     policy = FuzzyInversePolicy(system, spec, dt, voltage_limit=50.0)
     observation, _ = env.reset(seed=0)
     policy.reset()
@@ -252,6 +252,93 @@ def test_policy_with_a_fuzzy_system_equals_the_sample_loop():
 def test_policy_validates():
     with pytest.raises(ValueError, match="regressor_spec must be a RegressorSpec"):
         FuzzyInversePolicy(np.sum, (0, 1), 0.05)
-    policy = FuzzyInversePolicy(lambda rows: rows.sum(axis=1), DEFAULT_REGRESSOR, 0.05)
+    policy = FuzzyInversePolicy(lambda rows: rows.sum(axis=1), PAPER_REGRESSOR, 0.05)
     with pytest.raises(ValueError, match=r"observation must have shape \(5,\)"):
         policy(np.zeros(3))
+    policy = FuzzyInversePolicy(lambda rows: rows.sum(axis=1), DEFAULT_REGRESSOR, 0.05)
+    with pytest.raises(ValueError, match=r"observation must have shape \(7,\)"):
+        policy(np.zeros((1, 7)))
+
+
+class _KeepModel:
+    """Observer of run_online: the controller's model after the warm start (frozen afterwards)."""
+
+    def on_warm_start(self, system, info):
+        self.system = system
+
+    def on_sample(self, k, t, system, xn):
+        assert system is self.system
+
+
+@pytest.mark.parametrize("lead", [3, 1])
+def test_policy_voltage_equals_the_online_loops_controller(tmp_path, lead):
+    """Same model, same reference: the policy's action is run_online's own voltage command."""
+    from genfuzzy.fuzzy import LinearFuzzySystem, load_system
+    from genfuzzy.identification import IdentifierConfig
+    from genfuzzy.loop import CatchConfig, ExcitationConfig, LoopConfig, run_online
+
+    spec = replace(DEFAULT_REGRESSOR, lead=lead)
+    config = LoopConfig(
+        duration=12.0,
+        identifier=IdentifierConfig(n_rules=6, regressor=spec),
+        generations_per_sample=0,  # frozen identifier: the warm start's model throughout
+        warm_generations=4,
+        excitation=ExcitationConfig(duration=15.0),
+        catch=CatchConfig(speed=0.0),  # the loop's corrections beyond the inverse model: off
+        voltage_limit=50.0,
+    )
+    keep = _KeepModel()
+    result = run_online(config, 3, observer=keep)
+    assert result.status == "complete"
+    path = tmp_path / "inverse.json"
+    keep.system.save(path)
+    system = load_system(path)
+    assert type(system) is LinearFuzzySystem
+
+    env = SingleLinkArmEnv(dt=config.dt, max_voltage=50.0, reference=config.reference, preview=lead)
+    policy = FuzzyInversePolicy(system, spec, config.dt, voltage_limit=50.0)
+    observation, _ = env.reset(seed=0)
+    policy.reset()
+    actions, thetas = [], [observation[0]]
+    for _ in range(config.n_samples):
+        action = policy(observation)
+        observation, *_ = env.step(action)
+        actions.append(action[0])
+        thetas.append(observation[0])
+    assert np.max(np.abs(result.u_command)) < 50.0  # no clipping: the command is the action
+    assert np.ptp(result.u_command) > 5.0
+    assert np.array_equal(actions, result.u_command)
+    assert np.array_equal(thetas[:-1], result.theta)
+
+
+def test_observation_carries_the_reference_preview():
+    dt, n = 0.05, 30
+    _, yr = reference_trajectory(ReferenceConfig(), dt, n + 3)
+    env = SingleLinkArmEnv(dt=dt, preview=3)
+    assert env.observation_space.shape == (7,)
+    _check_quietly(env, ["not having a spec"])
+    observation, _ = env.reset(seed=0)
+    for k in range(n):
+        assert np.array_equal(observation[3:], yr[k : k + 4])  # yr(k) .. yr(k + 3)
+        observation, reward, *_ = env.step(np.array([5.0]))
+        assert reward == -((observation[0] - yr[k + 1]) ** 2)
+    for preview in (0, 11, 2.0, True):
+        with pytest.raises(ValueError, match=r"preview must be an integer in \[1, 10\]"):
+            SingleLinkArmEnv(preview=preview)
+
+
+def test_policy_refuses_an_observation_without_its_preview():
+    policy = FuzzyInversePolicy(lambda rows: rows.sum(axis=1), DEFAULT_REGRESSOR, 0.05)
+    assert DEFAULT_REGRESSOR.lead == 3 and policy.preview == 3
+    observation, _ = SingleLinkArmEnv().reset(seed=0)  # preview 1: yr(k), yr(k + 1)
+    with pytest.raises(ValueError, match=r"shape \(7,\) or longer.*lead 3.*preview=3"):
+        policy(observation)
+    # a longer preview than the lead is served: the policy reads what it needs
+    long_env = SingleLinkArmEnv(preview=5)
+    lead_env = SingleLinkArmEnv(preview=3)
+    a, b = long_env.reset(seed=0)[0], lead_env.reset(seed=0)[0]
+    twin = FuzzyInversePolicy(lambda rows: rows.sum(axis=1), DEFAULT_REGRESSOR, 0.05)
+    for _ in range(20):
+        u, v = policy(a), twin(b)
+        assert np.array_equal(u, v)
+        a, b = long_env.step(u)[0], lead_env.step(v)[0]

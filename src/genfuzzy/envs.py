@@ -12,7 +12,9 @@ The environment adds nothing to the physics: every step is one :meth:`genfuzzy.p
 (zero-order hold on the voltage, fixed-step RK4), the reference is
 :func:`genfuzzy.reference.reference_trajectory` and load changes replace plant parameters exactly as in
 :mod:`genfuzzy.loop`, so a policy trained here sees the plant the paper's loop controls.
-:class:`FuzzyInversePolicy` runs an identified inverse model as the controller of equation (12).
+:class:`FuzzyInversePolicy` runs an identified inverse model as the controller of equation (12): it
+needs the reference ``lead`` samples ahead (the regressor's lead, 3 by default), so make the
+environment with ``preview=spec.lead``; a shorter preview is refused.
 """
 
 from __future__ import annotations
@@ -92,10 +94,11 @@ def _load_schedule(load_changes: object, params: ArmParams, where: str) -> tuple
 class SingleLinkArmEnv(gym.Env):
     """The single-link arm tracking a reference, one sample of the paper's loop per step.
 
-    Observation (physical units, float64, unbounded)
-        ``[theta (rad), omega (rad/s), current (A), yr(k) (rad), yr(k+1) (rad)]`` at sample k:
-        the arm's state and the reference-model output now and one sample ahead (the value the
-        inverse controller of equation (12) aims at).
+    Observation (physical units, float64, unbounded), shape ``(4 + preview,)``
+        ``[theta (rad), omega (rad/s), current (A), yr(k), yr(k+1), ..., yr(k+preview) (rad)]`` at
+        sample k: the arm's state and the reference-model output now and ``preview`` samples
+        ahead. The reference is known ahead; the inverse controller of equation (12) reads it
+        up to ``k + lead``.
     Action
         ``[V]``, the armature voltage (V) held for one sample; clipped to ``[-max_voltage, max_voltage]``
         (by :class:`~genfuzzy.plant.SingleLinkArm`'s saturation, so clipping is the plant's own).
@@ -131,6 +134,10 @@ class SingleLinkArmEnv(gym.Env):
     render_mode : {None, "rgb_array"}
     angle_bound : float, default 1e3
         ``|theta|`` (rad) beyond which the arm is declared diverged.
+    preview : int, default 1
+        Samples of reference ahead in the observation, in [1, 10]; at least the ``lead`` of the
+        regressor of a :class:`FuzzyInversePolicy` (the default regressor needs 3). The default
+        keeps the registered environment's observation of shape (5,).
 
     Notes
     -----
@@ -154,11 +161,18 @@ class SingleLinkArmEnv(gym.Env):
         load_changes: Sequence = (),
         render_mode: str | None = None,
         angle_bound: float = 1e3,
+        preview: int = 1,
     ) -> None:
         if not isinstance(params, ArmParams):
             raise ValueError(f"params must be an ArmParams, got {type(params).__name__}")
         if not (_is_real(max_voltage) and math.isfinite(max_voltage) and max_voltage > 0):
             raise ValueError(f"max_voltage must be a finite number > 0 (V), got {max_voltage!r}")
+        if (
+            isinstance(preview, (bool, np.bool_))
+            or not isinstance(preview, numbers.Integral)
+            or not 1 <= preview <= 10
+        ):
+            raise ValueError(f"preview must be an integer in [1, 10] (samples), got {preview!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         if reference is None or isinstance(reference, ReferenceConfig):
@@ -175,9 +189,10 @@ class SingleLinkArmEnv(gym.Env):
         self._arm = SingleLinkArm(params, dt, voltage_limit=max_voltage, angle_bound=angle_bound)
         self._base_schedule = _load_schedule(load_changes, params, "load_changes")
         self.max_voltage = float(max_voltage)
+        self.preview = int(preview)
         self.render_mode = render_mode
         self.action_space = spaces.Box(-self.max_voltage, self.max_voltage, shape=(1,), dtype=np.float64)
-        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(5,), dtype=np.float64)
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(4 + self.preview,), dtype=np.float64)
         self._schedule = self._base_schedule
         self._next_change = 0
         self._k = 0
@@ -301,9 +316,9 @@ class SingleLinkArmEnv(gym.Env):
 
     def _observation(self) -> np.ndarray:
         k = self._k
-        if k + 1 >= self._yr.size:  # a longer episode than computed: recompute twice as far
+        if k + self.preview >= self._yr.size:  # a longer episode than computed: recompute twice as far
             self._yr = self.reference_output(2 * (self._yr.size - 2))
-        return np.concatenate([self._arm.state, self._yr[k : k + 2]])
+        return np.concatenate([self._arm.state, self._yr[k : k + self.preview + 1]])
 
     def _info(self) -> dict:
         return {
@@ -317,11 +332,13 @@ class SingleLinkArmEnv(gym.Env):
 class FuzzyInversePolicy:
     """An identified inverse model used as the controller on :class:`SingleLinkArmEnv` observations.
 
-    Equation (12): ``u(k) = f(yr(k+1), yr(k), ..., u(k-1), ...)``, the inverse model evaluated on
-    the regressor row of :func:`genfuzzy.identification.regressor_rows` built from the reference in
-    place of the measured angle, at index ``k + 1``. The policy keeps the last few ``yr`` values (from
-    the observations) and its own past voltages; before the first sample both are zero, as the arm
-    rests at 0 rad and 0 V (the convention of :func:`genfuzzy.loop.run_online`).
+    Equation (12) with the regressor's lead L: ``u(k) = f(yr(k+L), yr(k+L-1), ..., u(k-1), ...)``,
+    the inverse model evaluated on the row of :func:`genfuzzy.identification.regressor_rows` at
+    index ``k + L`` built from the reference in place of the measured angle, as
+    :func:`genfuzzy.loop.run_online`'s controller builds it. The observation must carry the
+    reference up to ``yr(k + L)`` (an environment made with ``preview >= L``). The policy keeps
+    the last few ``yr`` values and its own past voltages; before the first sample both are zero,
+    as the arm rests at 0 rad and 0 V (the loop's convention).
 
     Call :meth:`reset` at the start of every episode.
 
@@ -331,7 +348,7 @@ class FuzzyInversePolicy:
         The inverse model, normally a :class:`genfuzzy.fuzzy.FuzzySystem` trained on rows of
         ``regressor_spec``; physical units in (rad, V), volts out.
     regressor_spec : RegressorSpec
-        The regressor the model was identified with.
+        The regressor the model was identified with; its ``lead`` is the preview the policy needs.
     dt : float
         Sample time (s); the environment's.
     voltage_limit : float or None, default None
@@ -362,9 +379,14 @@ class FuzzyInversePolicy:
         self.regressor_spec = regressor_spec
         self.dt = float(dt)
         self.voltage_limit = None if voltage_limit is None else float(voltage_limit)
-        # Index -1 holds sample k + 1, index -2 sample k, ...
-        self._size = regressor_spec.max_lag + 2
+        # Index -1 holds sample k + lead, index -1 - lead sample k, ...
+        self._size = regressor_spec.max_lag + regressor_spec.lead + 1
         self.reset()
+
+    @property
+    def preview(self) -> int:
+        """Samples of reference ahead the policy reads: the regressor's lead (the env's ``preview``)."""
+        return self.regressor_spec.lead
 
     def reset(self) -> None:
         """Forget the history: the reference and the voltage are zero before the first sample."""
@@ -374,17 +396,22 @@ class FuzzyInversePolicy:
     def __call__(self, observation: ArrayLike) -> np.ndarray:
         """The voltage u(k) (V), shape (1,), for the observation of sample k."""
         observation = np.asarray(observation, dtype=float)
-        if observation.shape != (5,):
-            raise ValueError(f"observation must have shape (5,), got {observation.shape}")
+        lead = self.preview
+        if observation.ndim != 1 or observation.size < 4 + lead:
+            raise ValueError(
+                f"observation must have shape ({4 + lead},) or longer: the regressor's lead {lead} needs "
+                f"yr(k) .. yr(k + {lead}) (make the environment with preview={lead}), "
+                f"got shape {observation.shape}"
+            )
         self._yr[:-1] = self._yr[1:]
         self._u[:-1] = self._u[1:]
-        self._yr[-2:] = observation[3:5]  # yr(k), yr(k + 1)
-        self._u[-2:] = 0.0  # u(k) is being computed; u(k + 1) is never read (lags >= 2)
+        self._yr[-1 - lead :] = observation[3 : 4 + lead]  # yr(k) .. yr(k + lead)
+        self._u[-1 - lead :] = 0.0  # u(k) is being computed; later ones are never read (lags > lead)
         row = self._regressor_rows(self._yr, self._u, self._size - 1, self.regressor_spec, self.dt)
         voltage = float(np.asarray(self.system(row[None, :]), dtype=float).reshape(-1)[0])
         if self.voltage_limit is not None and math.isfinite(voltage):
             voltage = min(max(voltage, -self.voltage_limit), self.voltage_limit)
-        self._u[-2] = voltage
+        self._u[-1 - lead] = voltage
         return np.array([voltage])
 
 
