@@ -21,7 +21,8 @@ FuzzyLite (optional extra ``fuzzylite``, needed only to *run* an exported engine
       ``range`` is ``[offset, offset + scale]`` (normalized [0, 1]) with ``lock-range: false``, so
       inputs are never clipped; :func:`from_fll` reads offset and scale back from it;
     * one ``OutputVariable``, ``out``, with one ``Constant`` term per rule, ``y<L>``, its output
-      center, defuzzified by ``WeightedAverage TakagiSugeno``;
+      center (a ``Linear`` term ``sum_i k_i x_i + k0`` for a first-order rule, the normalization
+      folded in), defuzzified by ``WeightedAverage TakagiSugeno``;
     * a ``RuleBlock`` with ``conjunction: AlgebraicProduct`` (the product firing of the paper),
       ``implication: none`` and ``activation: General``, and the rules
       ``if in1 is r<L>_1 and ... and inn is r<L>_n then out is y<L>``.
@@ -152,9 +153,10 @@ def to_fll(system: FuzzySystem, name: str = "genfuzzy") -> str:
 
     Parameters
     ----------
-    system : genfuzzy.fuzzy.FuzzySystem
+    system : genfuzzy.fuzzy.FuzzySystem or genfuzzy.fuzzy.LinearFuzzySystem
         ``centers`` and ``widths`` (R, n) in normalized input units, ``outputs`` (R,),
-        ``input_offset`` and ``input_scale`` (n,).
+        ``input_offset`` and ``input_scale`` (n,); first-order rules (``slopes`` (R, n)) become
+        ``Linear`` output terms in physical units.
     name : str, default "genfuzzy"
         Engine name; letters, digits and underscores, not starting with a digit.
 
@@ -281,20 +283,22 @@ def _float(value: str, where: str) -> float:
 
 
 def from_fll(text: str) -> FuzzySystem:
-    """Read a Takagi-Sugeno engine in the layout :func:`to_fll` writes back into a FuzzySystem.
+    """Read a Takagi-Sugeno engine in the layout :func:`to_fll` writes back into a fuzzy system.
 
     The reader accepts FLL with: input variables whose ``range`` gives the normalization
     ``[offset, offset + scale]`` and whose terms are all ``Triangle``; one output variable with
-    ``Constant`` terms and the ``WeightedAverage`` defuzzifier; one rule block with
-    ``conjunction: AlgebraicProduct`` in which every rule names every input once. Triangles need not
-    be symmetric in FLL, but genfuzzy's are: an asymmetric one raises ``ValueError``.
+    ``Constant`` terms (zero order) or ``Linear`` terms (first order, all of them) and the
+    ``WeightedAverage`` defuzzifier; one rule block with ``conjunction: AlgebraicProduct`` in which
+    every rule names every input once. Triangles need not be symmetric in FLL, but genfuzzy's are:
+    an asymmetric one raises ``ValueError``.
 
     Returns
     -------
-    genfuzzy.fuzzy.FuzzySystem
-        With ``centers = (b - offset) / scale`` and ``widths = (c - a) / scale`` of each rule's
-        triangle ``(a, b, c)``; input and output names from the variables' descriptions (or their
-        FLL names).
+    genfuzzy.fuzzy.FuzzySystem or genfuzzy.fuzzy.LinearFuzzySystem
+        The order of the engine's output terms. ``centers = (b - offset) / scale`` and
+        ``widths = (c - a) / scale`` of each rule's triangle ``(a, b, c)``; slopes and outputs from
+        the ``Linear`` coefficients (the inverse of :func:`to_fll`'s folding, equal to rounding);
+        input and output names from the variables' descriptions (or their FLL names).
     """
     if not isinstance(text, str):
         raise ValueError(f"text must be FLL as a str, got {type(text).__name__}")
@@ -397,32 +401,22 @@ def from_fll(text: str) -> FuzzySystem:
             centers[rule, i] = (b - offset[i]) / scale[i]
             widths[rule, i] = (c - a) / scale[i]
         outputs[rule] = output["terms"][out_term][0]
-    if output.get("linear"):
-        slopes = np.empty((n_rules, n_inputs))
-        for rule, (_, _, out_term) in enumerate(rules):
-            k = output["terms"][out_term]
-            if len(k) != n_inputs + 1:
-                raise ValueError(f"FLL Linear term {out_term!r} needs {n_inputs + 1} numbers, got {len(k)}")
-            slopes[rule] = np.asarray(k[:n_inputs]) * scale
-            outputs[rule] = k[n_inputs] + np.sum(slopes[rule] * (offset / scale + centers[rule]))
-        return LinearFuzzySystem(
-            centers=centers,
-            widths=widths,
-            outputs=outputs,
-            slopes=slopes,
-            input_offset=offset,
-            input_scale=scale,
-            input_names=tuple(variable["description"] or variable["name"] for variable in inputs),
-            output_name=output["description"] or output["name"],
-            metadata={"source": "fll", "engine": engine_name},
-        )
-    return FuzzySystem(
+    common = dict(
         centers=centers,
         widths=widths,
-        outputs=outputs,
         input_offset=offset,
         input_scale=scale,
         input_names=tuple(variable["description"] or variable["name"] for variable in inputs),
         output_name=output["description"] or output["name"],
         metadata={"source": "fll", "engine": engine_name},
     )
+    if not output.get("linear"):
+        return FuzzySystem(outputs=outputs, **common)
+    slopes = np.empty((n_rules, n_inputs))
+    for rule, (_, _, out_term) in enumerate(rules):
+        k = output["terms"][out_term]
+        if len(k) != n_inputs + 1:
+            raise ValueError(f"FLL Linear term {out_term!r} needs {n_inputs + 1} numbers, got {len(k)}")
+        slopes[rule] = np.asarray(k[:n_inputs]) * scale
+        outputs[rule] = k[n_inputs] + np.sum(slopes[rule] * (offset / scale + centers[rule]))
+    return LinearFuzzySystem(outputs=outputs, slopes=slopes, **common)
