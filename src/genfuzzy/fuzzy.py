@@ -21,6 +21,8 @@ Floating point: the membership is computed as ``1 - |x - c| * h`` with ``h = 2 /
 input order and the sums in rule order, identically in the plain reference
 (:func:`evaluate_population_reference`), the NumPy fallback and the compiled kernel, which therefore
 agree bit for bit.
+First-order rules are evaluated by :func:`evaluate_linear` (compiled when numba is present), equal
+to its dense NumPy reference :func:`evaluate_linear_reference` to rounding.
 
 No rule fires
 -------------
