@@ -8,13 +8,12 @@ here; the submodules hold the rest.
 __version__ = "0.1.0"
 
 from .experiments import run_scenario
-from .fuzzy import FuzzySystem
+from .fuzzy import FuzzySystem, LinearFuzzySystem, load_system
 from .identification import IdentifierConfig, identify
 from .loop import LoopConfig, run_online
 from .plant import ArmParams, SingleLinkArm
 from .results import RunResult
 from .scenarios import Scenario, load_scenario
-from .tsk import LinearFuzzySystem
 
 __all__ = [
     "__version__",
@@ -28,6 +27,7 @@ __all__ = [
     "SingleLinkArm",
     "identify",
     "load_scenario",
+    "load_system",
     "run_online",
     "run_scenario",
 ]

@@ -28,9 +28,9 @@ import numpy as np
 
 from . import fuzzy
 from ._hybrid import fit_linear, fit_outputs
+from .fuzzy import LinearFuzzySystem, decode_linear, encode_linear, evaluate_linear, n_genes_linear
 from .genetic import GAConfig, GAState, ask, init_state, reevaluate, tell
 from .settings import setting, validate
-from .tsk import LinearFuzzySystem, decode_linear, encode_linear, evaluate_linear, n_genes_linear
 
 __all__ = [
     "RegressorSpec",

@@ -18,6 +18,7 @@ import numpy as np
 
 from . import fuzzy
 from .detect import ChangeDetector
+from .fuzzy import evaluate_linear
 from .identification import (
     Identifier,
     excitation_data,
@@ -29,7 +30,6 @@ from .identification import (
     valid_indices,
 )
 from .reference import ReferenceStream
-from .tsk import evaluate_linear
 
 if TYPE_CHECKING:
     from .loop import LoopConfig
