@@ -26,7 +26,7 @@ BASE = {"duration": 140.0, "disturbance": [{"time": 60.0, "mass": 4.0}]}
 VARIANTS = {
     "default": ("genfuzzy's defaults", {}),
     "slope-ridge-1": (
-        "ridge on the first-order slopes: 1 (the default before the tenth session)",
+        "ridge on the first-order slopes: 1 (the same ridge as the output centers)",
         {"identifier.slope_ridge": 1.0},
     ),
     "damping-1": ("feedback: kd 1 V s/rad (damping of the speed error)", {"feedback.kd": 1.0}),
@@ -36,7 +36,7 @@ VARIANTS = {
     "lead-1": ("regressor: outputs only with the paper's lead 1", {"identifier.lead": 1}),
     "lead-2": ("regressor: six output lags with lead 2", {"identifier.lead": 2}),
     "lags-4-lead-2": (
-        "regressor: four output lags, lead 2 (the seventh session's)",
+        "regressor: four output lags, lead 2",
         {"identifier.y_lags": [0, 1, 2, 3], "identifier.lead": 2},
     ),
     "past-voltages": ("regressor: past voltages u(k-4), u(k-5) added", {"identifier.u_lags": [4, 5]}),
