@@ -1,6 +1,6 @@
 """Identification study (issue: the learner): validation NRMSE over seeds for each configuration.
 
-    python scripts/identification_study.py --seeds 0:5 --generations 1800 --out study-ident.json
+    python scripts/identification_study.py --seeds 0:5 --generations 1800 --out docs/results/identification/study-1800.json
 
 Configurations, all on the same excitation data per seed and the same GA budget per generation:
 ``paper`` (the printed configuration: 60 rules, raw lags with u(k-2), u(k-3), pure GA, the paper's

@@ -1,6 +1,6 @@
 """A structured least-squares inverse beside the fuzzy inverse controller (not a floor).
 
-    python scripts/inverse_floor.py --out docs/results/inverse-floor.json
+    python scripts/inverse_floor.py --out docs/results/identification/inverse-floor.json
 
 The exact-model inverse (the baseline of ``genfuzzy compare``) evaluates equation (1) on the true
 parameters and on the reference model's exact derivatives between samples. An inverse learned from
