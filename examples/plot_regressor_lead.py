@@ -29,7 +29,9 @@ for i, mass in enumerate((1.0, 2.0, 3.0, 4.0)):
     numerator, _ = scipy.signal.ss2tf(*discretize(*linearize(params), DT), np.zeros((1, 1)))
     b = numerator[0][1:]  # weights of u(k), u(k-1), u(k-2) in y(k+1)
     weights = b / b.sum()
-    print(f"{mass:g} kg: weights {np.round(weights, 4)}, zeros {np.round(sampling_zeros(params, DT).real, 4)}")
+    print(
+        f"{mass:g} kg: weights {np.round(weights, 4)}, zeros {np.round(sampling_zeros(params, DT).real, 4)}"
+    )
     ax_weights.bar(np.arange(3) + 0.2 * (i - 1.5), weights, width=0.2, label=f"{mass:g} kg")
 ax_weights.plot(np.arange(3), np.array([1, 4, 1]) / 6, "k_", ms=30, label="(1, 4, 1) / 6")
 ax_weights.set(

@@ -34,7 +34,9 @@ with tempfile.TemporaryDirectory() as out:
 labels, finals = [], []
 for combination in aggregate["combinations"]:
     final = combination["metrics"]["rmse_final"]
-    print(f"{combination['combination']}: final RMSE median {final['median']:.4f}, worst {final['worst']:.4f} rad")
+    print(
+        f"{combination['combination']}: final RMSE median {final['median']:.4f}, worst {final['worst']:.4f} rad"
+    )
     generations = combination["settings"]["identifier.generations_per_sample"]
     labels.append("frozen" if generations == 0 else f"{generations} generation per sample")
     finals.append([task["rmse_final"] for task in combination["per_task"]])

@@ -146,7 +146,9 @@ def provenance(key: str, recorded: dict | None = None) -> str:
     else:
         found = git_log(RESULTS / entry["file"])
         when = f"`{found[0]}`, {found[1]}" if found else "unknown (no git history here)"
-        lines.append(f"- commit and date: {when} (from git log of the file; the summary does not record them)")
+        lines.append(
+            f"- commit and date: {when} (from git log of the file; the summary does not record them)"
+        )
     machine = recorded.get("machine") or entry.get("machine", "not recorded")
     lines.append(f"- machine: {machine}")
     lines.append(f"- file: `docs/results/{entry['file']}`")
@@ -500,7 +502,9 @@ def compare_page() -> str:
             "",
             table(["change", "controller", "RMSE nominal", "after change", "final", "recovery (s)"], rows),
             "",
-            image("compare/compare-mass-4kg.png", "2 -> 4 kg at 60 s: every controller through the same loop."),
+            image(
+                "compare/compare-mass-4kg.png", "2 -> 4 kg at 60 s: every controller through the same loop."
+            ),
         ]
     )
 
@@ -610,12 +614,20 @@ def identification_page() -> str:
             "NRMSE = RMSE / standard deviation of the target voltage (about 9.5 V).",
             "",
             table(
-                ["configuration", "generations", "validation NRMSE (median / worst)", "train NRMSE", "ms/gen"],
+                [
+                    "configuration",
+                    "generations",
+                    "validation NRMSE (median / worst)",
+                    "train NRMSE",
+                    "ms/gen",
+                ],
                 body,
             ),
             "",
             f"The hybrid mode reaches the pure GA's training cost after 1800 generations within "
-            f"{', '.join(map(str, reach))} generations (per seed)." if reach else "",
+            f"{', '.join(map(str, reach))} generations (per seed)."
+            if reach
+            else "",
             "",
             "A structured least-squares inverse beside it: equation (1)'s own terms on rows of sampled "
             "angles, fitted to the exact-model inverse's closed-loop data and used as the feedforward "
@@ -675,7 +687,10 @@ def choices_page() -> str:
             f"120-140 s); seeds {study['seeds'][0]} and {study['seeds'][-1]} for every variant, median / worst. "
             "RMSE in rad.",
             "",
-            table(["variant", "what it tests", "nominal", "after change", "final", "recovery (s)", "ms/sample"], rows),
+            table(
+                ["variant", "what it tests", "nominal", "after change", "final", "recovery (s)", "ms/sample"],
+                rows,
+            ),
             "",
             image("choices/choices.png", "Final RMSE per variant (both seeds)."),
             "",
@@ -697,9 +712,14 @@ def views_page() -> str:
             f"recovery {seconds(s['recovery_time_s'])} s, change detected at "
             f"{', '.join(f'{t:.2f}' for t in s.get('change_detections', [])) or 'no time'} s.",
             "",
-            image("views/mass-3kg-identifier-cost.png", "The identifier's best cost on its window, per sample."),
+            image(
+                "views/mass-3kg-identifier-cost.png", "The identifier's best cost on its window, per sample."
+            ),
             "",
-            image("views/mass-3kg-rules.png", "Membership functions after the warm start, before the change and at the end."),
+            image(
+                "views/mass-3kg-rules.png",
+                "Membership functions after the warm start, before the change and at the end.",
+            ),
             "",
             image("views/mass-3kg-firing.png", "Normalized firing of every rule for the controller's query."),
         ]
@@ -708,7 +728,7 @@ def views_page() -> str:
 
 def memory_page() -> str:
     rows = []
-    for key, path in (("memory-frozen", "memory/frozen.json"), ("memory-learning", "memory/learning.json")):
+    for path in ("memory/frozen.json", "memory/learning.json"):
         data = load(path)
         for run in data["runs"]:
             rows.append(
@@ -733,6 +753,23 @@ def memory_page() -> str:
 
 # --------------------------------------------------------------------------------------------
 # speed
+
+
+def under_load() -> str:
+    """The suite's per-sample times: what the default does when it shares its cores."""
+    runs = [
+        s
+        for s in load("suite/summary.json")["scenarios"].values()
+        if s.get("sample_ms_p99") is not None and s["settings"]["dt"] == 0.05
+    ]
+    p99 = [s["sample_ms_p99"] for s in runs]
+    late = [s["overrun_samples"] for s in runs]
+    return (
+        f"**Under load**: in the committed suite run (`{sources()['suite']['command']}`, two runs at a "
+        f"time on two cores beside other work) the 99th percentile of a sample's time was "
+        f"{min(p99):.0f}-{max(p99):.0f} ms over the {len(runs)} runs at dt = 50 ms, and up to "
+        f"{max(late):,} of a run's samples took longer than dt."
+    )
 
 
 def bench_page() -> str:
@@ -769,12 +806,16 @@ def bench_page() -> str:
     ]
     for name, r in online.get("variants_1_generation", {}).items():
         if "ms_per_sample" in r:
-            on_rows.append([f"1 ({name.replace('_', ' ')})", num(r["ms_per_sample"]), f"{r['real_time_ratio']:.1f}x"])
+            on_rows.append(
+                [f"1 ({name.replace('_', ' ')})", num(r["ms_per_sample"]), f"{r['real_time_ratio']:.1f}x"]
+            )
     fit = online["linear_fit_ms"]
     jit = bench["jit"]
     scaling = bench["scaling"]["series"]
     exps = ", ".join(
-        f"{axis} {s['exponent']:.2f}" for axis, s in scaling.items() if "exponent" in s and axis in ("W", "R", "P")
+        f"{axis} {s['exponent']:.2f}"
+        for axis, s in scaling.items()
+        if "exponent" in s and axis in ("W", "R", "P")
     )
     settings = gen["settings"]
     return "\n".join(
@@ -803,6 +844,8 @@ def bench_page() -> str:
             f"A linear fit gives {fit['intercept']:.2f} ms + {fit['per_generation']:.2f} ms per generation: "
             f"{online['generations_per_sample_fitting_dt']} generations per sample fit in dt = 50 ms.",
             "",
+            under_load(),
+            "",
             f"**Compilation** (numba, first call of the cost kernel in a fresh interpreter): "
             f"{jit['cold']['first_call_s']:.1f} s with a cold cache, {jit['warm']['first_call_s']:.2f} s warm "
             "(`cache=True`: paid once per machine).",
@@ -811,7 +854,9 @@ def bench_page() -> str:
             "",
             f"**Scaling** of one cost evaluation, exponent k of ms ~ x^k: {exps}.",
             "",
-            image("bench/scaling.png", "Cost of one population evaluation against window, rules and population."),
+            image(
+                "bench/scaling.png", "Cost of one population evaluation against window, rules and population."
+            ),
         ]
     )
 
