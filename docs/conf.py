@@ -66,8 +66,8 @@ sphinx_gallery_conf = {
     "examples_dirs": "../examples",
     "gallery_dirs": "auto_examples",
     "filename_pattern": r"/plot_",
-    "ignore_pattern": r"gym_episode\.py",  # a command-line script, run from the shell
-    "within_subsection_order": "FileNameSortKey",
+    "ignore_pattern": r"(^|[\\/])gym_episode\.py$",  # a command-line script, run from the shell
+    "within_subsection_order": "genfuzzy_docs.GalleryOrder",
     "download_all_examples": False,
     "remove_config_comments": True,
     "matplotlib_animations": False,
@@ -86,7 +86,7 @@ html_show_sourcelink = False
 html_theme_options = {
     "navigation_with_keys": False,
     "show_toc_level": 2,
-    "header_links_before_dropdown": 6,
+    "header_links_before_dropdown": 5,
     "secondary_sidebar_items": ["page-toc"],
     "footer_start": ["copyright"],
     "footer_end": ["sphinx-version"],

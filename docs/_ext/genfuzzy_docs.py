@@ -29,6 +29,32 @@ RESULTS = DOCS / "results"
 OUT = DOCS / "_generated"
 
 
+#: The gallery's order: from identifying the inverse to running it, then the bridges.
+GALLERY_ORDER = (
+    "plot_identification.py",
+    "plot_load_change.py",
+    "plot_custom_scenario.py",
+    "plot_regressor_lead.py",
+    "plot_seed_sweep.py",
+    "plot_gym_episode.py",
+    "plot_fuzzylite.py",
+)
+
+
+class GalleryOrder:
+    """Sort key of the gallery's examples (sphinx-gallery's ``within_subsection_order``)."""
+
+    def __init__(self, src_dir: str):
+        self.src_dir = src_dir
+
+    def __call__(self, filename: str) -> tuple:
+        name = Path(filename).name
+        return (GALLERY_ORDER.index(name) if name in GALLERY_ORDER else len(GALLERY_ORDER), name)
+
+    def __repr__(self) -> str:  # sphinx-gallery compares configurations by their repr
+        return "GalleryOrder"
+
+
 def setup(app):
     app.connect("builder-inited", lambda app: write_pages())
     return {"version": "1", "parallel_read_safe": True, "parallel_write_safe": True}
