@@ -761,7 +761,7 @@ def test_rescale_gain_matches_the_physics_of_the_load_change(monkeypatch):
     """2 -> 4 kg with the default identifier: the fitted gain settles between the growth of the
     inertia (J_total 2.5 -> 4.5 kg m^2: 1.8x) and of gravity (2x), the two terms that carry the
     arm's inverse on the reference's transitions and plateaus."""
-    import genfuzzy.loop as loop_mod
+    import genfuzzy.online as loop_mod
 
     gains = []
     original = loop_mod._rescaled_prior

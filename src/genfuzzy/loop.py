@@ -35,6 +35,11 @@ LOOP_BLAS_THREADS = 1
 #: Largest value accepted for any plant parameter (SI units): beyond it nothing physical is left.
 PLANT_MAX = 1e6
 CONTROLLERS = ("fuzzy", "pid", "exact")
+#: Samples between two shifts of the loop's rolling histories (and reference rows streamed per
+#: shift); the loop's memory is a few arrays of about this length, whatever the run's length.
+_HISTORY_CHUNK = 1000
+#: Reference rows per block when the input scaling takes their range.
+_SCALING_CHUNK = 10_000
 
 
 @dataclass(frozen=True)
@@ -301,7 +306,9 @@ def _start_identifier(config: LoopConfig, rng, stop):
     spec = config.identifier.regressor
     ref_rows = None
     if not spec.u_lags:
-        ref_rows = reference_row_range(config.reference, spec, config.dt, config.n_samples)
+        ref_rows = reference_row_range(
+            config.reference, spec, config.dt, config.n_samples, int(_SCALING_CHUNK)
+        )
     ident, info, (Xe, te) = warm_start(config, rng, scaling_rows=ref_rows, stop=stop)
     return OnlineIdentifier(config, ident, Xe, te), info
 
@@ -311,7 +318,9 @@ def _controller(config: LoopConfig, online, plant):
         return FuzzyInverse(online, config.feedback_gains, config.catch, config.dt)
     if config.controller == "pid":
         return PID(config.pid_gains, config.dt)
-    return ExactInverse(plant, config.reference, config.dt, config.n_samples, config.feedback_gains)
+    return ExactInverse(
+        plant, config.reference, config.dt, config.n_samples, config.feedback_gains, chunk=int(_HISTORY_CHUNK)
+    )
 
 
 def _may_learn(config: LoopConfig, hist: History, i: int, k: int, since_catch: float) -> bool:
@@ -354,6 +363,7 @@ def _run_online(config: LoopConfig, rng, callback, stop, log, observer) -> RunRe
         config.identifier.regressor,
         config.measurement_filter if fuzzy_ctrl else 0.0,
         config.measurement_filter_order,
+        chunk=int(_HISTORY_CHUNK),
     )
     plant = SingleLinkArm(
         config.plant, dt, voltage_limit=config.voltage_limit, angle_bound=config.angle_bound
