@@ -94,24 +94,6 @@ VARIANTS = {
         "no noise, measurement filter 10 rad/s, order 5",
         {"measurement_filter": 10.0, "measurement_filter_order": 5},
     ),
-    "burst-40": (
-        "4 generations per sample for 40 s after a detection (detect.burst)",
-        {"detect.burst": 40.0},
-    ),
-    "burst-40-delay-20": (
-        "the same burst, from 20 s after the detection",
-        {"detect.burst": 40.0, "detect.burst_delay": 20.0},
-    ),
-    "average-10": ("controller: mean of the last 10 best chromosomes", {"controller_average": 10}),
-    "noise-filter-10-o5-average-10": (
-        "noise 0.005 rad, measurement filter 10 rad/s, order 5, controller mean of the last 10",
-        {
-            "noise_std": 0.005,
-            "measurement_filter": 10.0,
-            "measurement_filter_order": 5,
-            "controller_average": 10,
-        },
-    ),
 }
 
 #: Run order (cheap and most telling first; a stopped study resumes where it was).
@@ -149,10 +131,6 @@ ORDER = [
     "rules-15",
     "forgetting-20",
     "damping-3",
-    "burst-40",
-    "burst-40-delay-20",
-    "average-10",
-    "noise-filter-10-o5-average-10",
 ]
 
 METRICS = ("rmse_nominal", "rmse_after_change", "rmse_final", "recovery_time_s", "ms_per_sample")

@@ -179,7 +179,7 @@ def test_identification_reduces_cost_and_is_reproducible(preset):
 
 
 def test_hybrid_beats_pure_ga_on_the_same_budget():
-    # On four inputs (the default regressor until the eighth session): 20 generations give the
+    # On four inputs (four lags, lead 2): 20 generations give the
     # hybrid less than half the pure GA's cost (on six inputs 0.6 of it, a smaller gap).
     four = RegressorSpec((0, 1, 2, 3), (), "differences", wrap=True, lead=2)
     X, t = _data(four)

@@ -1,11 +1,9 @@
-import math
-
 import numpy as np
 import pytest
 
 from genfuzzy.detect import DetectConfig
 from genfuzzy.experiments import pose_output, summarize_run
-from genfuzzy.loop import LoopConfig, run_online
+from genfuzzy.loop import run_online
 from genfuzzy.results import RunResult
 from genfuzzy.scenarios import scenario_from_mapping
 
@@ -264,10 +262,9 @@ def test_catch_stops_the_runaway_arm_after_a_load_drop():
     """2 -> 0.5 kg with the default identifier: without the catch the arm spins (turns away from
     the reference); with it the arm stops and tracks again. 90 s: with six lags and lead 3 the
     last 20 s of a 70 s run are still re-learning (0.145 rad; seed 0, measured), those of 90 s
-    track (0.017 rad, against 0.33 without the catch). With the slopes' ridge of 1 (the default
-    until the tenth session) the arm stops within a turn; at today's 0.3 it makes one full turn
-    first (largest error 6.37 rad, 148 braked samples; seed 0, measured), the cost of slopes that
-    follow the data (README, "the slope ridge")."""
+    track (0.017 rad, against 0.33 without the catch). With a slopes' ridge of 1 the arm stops
+    within a turn; at the default 0.3 it makes one full turn first (largest error 6.37 rad, 148
+    braked samples; seed 0), the cost of slopes that follow the data (design notes)."""
     off = _default_run({"speed": 0.0}, 0.5, duration=90.0)
     on = _default_run({}, 0.5, duration=90.0)
     stiff = _default_run({}, 0.5, duration=90.0, identifier={"slope_ridge": 1.0})
@@ -280,20 +277,10 @@ def test_catch_stops_the_runaway_arm_after_a_load_drop():
 
 
 @pytest.mark.parametrize("lead", [0.0, 1.0, 0.3])
-def test_catch_brakes_with_its_gain_and_discounts_the_window(monkeypatch, lead):
+def test_catch_brakes_with_its_gain(lead):
     """On a braking sample the command is the fuzzy inverse's voltage minus
-    gain x (speed error + lead x its backward difference / dt); when a catch starts, the rows held
-    until then weigh ``discount`` in the identifier's fits."""
+    gain x (speed error + lead x its backward difference / dt)."""
     from genfuzzy.fuzzy import evaluate_linear
-    from genfuzzy.identification import Identifier
-
-    seen_w = []
-    original = Identifier.generation
-
-    def spy(self, Xn, t, rng, *, moved, weights=None, prior=None):
-        if t.size == 100:
-            seen_w.append(None if weights is None else weights.copy())
-        return original(self, Xn, t, rng, moved=moved, weights=weights, prior=prior)
 
     ff = []
 
@@ -311,8 +298,7 @@ def test_catch_brakes_with_its_gain_and_discounts_the_window(monkeypatch, lead):
             )
             ff.append(float(out[0][0]))
 
-    monkeypatch.setattr(Identifier, "generation", spy)
-    catch = {"discount": 0.25, "lead": lead}
+    catch = {"lead": lead}
     data = {
         **CATCH_BASE,
         "catch": catch,
@@ -337,24 +323,16 @@ def test_catch_brakes_with_its_gain_and_discounts_the_window(monkeypatch, lead):
     assert np.allclose(res.u_command[1:][braked], expected, rtol=1e-12, atol=1e-9)
     release = sc.loop.catch.release * sc.loop.catch.speed
     assert np.all(np.abs(speed_err[braked]) >= release)  # released below half the threshold
-    discounted = [w for w in seen_w if w is not None]
-    assert discounted, "the catch discounted no window"
-    assert np.isclose(discounted[0].min(), 0.25) and discounted[0].max() == 1.0
 
 
 def test_catch_lead_shortens_the_braking_after_a_load_drop():
     """The armature lag (La/Ra = 1 s) makes a plain velocity brake act late; the lead that
     cancels it stops the runaway with fewer braking samples, and the arm tracks better in the
-    period after (2 -> 1 kg at 30 s with the default identifier; measured on seeds 0-2 with six
-    lags, lead 3 and two generations per sample: 14-15 braking samples against 17-77, wrapped
-    RMSE of the last 20 s 0.040-0.043 against 0.041-0.23; seed 0, tested: 15 against 39, 0.043
-    against 0.077. With four lags and lead 2: 16-18 against 29-57, 0.02-0.04 against 0.07-0.17).
-    Tested with the slopes' ridge of 1 (the default until the tenth session), where it was
-    measured; at today's 0.3 the plain brake needs fewer samples here, 16 with the lead against
-    20 without (seed 0)."""
+    period after (2 -> 1 kg at 30 s, seed 0, a stiff slopes' ridge of 1 where the plain brake
+    pumps the swing; the design notes give the measurements over seeds)."""
     stiff = {"slope_ridge": 1.0}
-    plain = _default_run({"lead": 0.0, "speed": 2.0, "discount": 0.05}, 1.0, identifier=stiff)
-    lead = _default_run({"lead": 1.0, "speed": 2.0, "discount": 0.05}, 1.0, identifier=stiff)
+    plain = _default_run({"lead": 0.0, "speed": 2.0}, 1.0, identifier=stiff)
+    lead = _default_run({"lead": 1.0, "speed": 2.0}, 1.0, identifier=stiff)
     assert 0 < lead.catch_samples < 0.5 * plain.catch_samples
     assert _last_rms(lead) < 0.7 * _last_rms(plain)
 
@@ -455,55 +433,6 @@ def test_paper_preset_has_no_catch():
 
 
 # ------------------------------------------------------------------ the controller's mean over bests
-def test_controller_average_is_the_mean_of_the_last_best_chromosomes(monkeypatch):
-    """With ``controller_average = 3`` the voltage of every learning sample is the mean of the
-    outputs, at that sample's query, of the best chromosomes of the last 3 samples (recomputed
-    here one chromosome at a time with the public evaluator); 1 is the paper's copy of the best,
-    bit-identical to the run without the setting."""
-    from genfuzzy.fuzzy import evaluate_linear
-    from genfuzzy.identification import Identifier
-
-    calls = []  # (query, best genes) of every best_output call
-    original = Identifier.best_output
-
-    def spy(self, xn):
-        calls.append((np.array(xn, dtype=float), self.state.best_genes.copy(), self.config))
-        return original(self, xn)
-
-    monkeypatch.setattr(Identifier, "best_output", spy)
-    _, mean3 = _catch_run(catch={"speed": 0.0}, controller_average=3)
-    n = mean3.u.size
-    first = 2 * n - len(calls)  # samples before the first row make one call, the others two
-    control = calls[:first] + calls[first + 1 :: 2]  # the control's call is a sample's last
-    assert len(control) == n and first > 3
-    learned = np.isfinite(mean3.best_cost)  # the samples that ran generations
-    checked = 0
-    for k in range(first + 2, n):
-        if not learned[k - 2 : k + 1].all():
-            continue
-        xn = control[k][0]
-        outs = []
-        for _, genes, cfg in control[k - 2 : k + 1]:
-            c, w, y, a = cfg.decode(genes)
-            outs.append(evaluate_linear(c[None], w[None], y[None], a[None], xn[None])[0, 0])
-        np.testing.assert_allclose(mean3.u[k], sum(outs) / 3, rtol=1e-12, atol=1e-12)
-        checked += 1
-    assert checked > 100
-    calls.clear()
-    monkeypatch.setattr(Identifier, "best_output", original)
-    _, one = _catch_run(catch={"speed": 0.0}, controller_average=1)
-    _, plain = _catch_run(catch={"speed": 0.0})
-    for name in ("theta", "u", "best_cost"):
-        assert np.array_equal(getattr(one, name), getattr(plain, name), equal_nan=True)
-    assert not np.array_equal(one.u, mean3.u)
-
-
-@pytest.mark.parametrize("bad", [0, 1001, 2.5, True])
-def test_controller_average_is_checked(bad):
-    with pytest.raises(ValueError, match="controller_average"):
-        scenario_from_mapping({"controller_average": bad})
-    with pytest.raises(ValueError, match="controller_average"):
-        LoopConfig(controller_average=bad)
 
 
 # ------------------------------------------------------------------------------ the change detector
@@ -646,63 +575,6 @@ def test_detector_filter_scale_applies_only_under_the_measurement_filter():
     for name in ("theta", "u", "best_cost"):
         assert np.array_equal(getattr(scaled, name), getattr(product, name), equal_nan=True)
         assert np.array_equal(getattr(plain_scaled, name), getattr(plain, name), equal_nan=True)
-
-
-@pytest.mark.parametrize("delay", [0.0, 1.0])
-def test_detector_burst_runs_more_generations_only_after_a_detection(monkeypatch, delay):
-    """With ``burst`` the samples from ``burst_delay`` s after a detection to ``burst`` s later
-    run ``burst_generations`` GA generations each (counted here by the first generation of each
-    sample, the one with ``moved``), every other sample the loop's ``generations_per_sample``;
-    up to the burst's first sample the run is bit-identical to the one without the burst."""
-    from genfuzzy.identification import Identifier
-
-    per_sample = []
-    original = Identifier.generation
-
-    def spy(self, Xn, t, rng, *, moved, weights=None, prior=None):
-        if moved:
-            per_sample.append(0)
-        if per_sample:  # the warm start's generations (before the loop) move nothing
-            per_sample[-1] += 1
-        return original(self, Xn, t, rng, moved=moved, weights=weights, prior=prior)
-
-    monkeypatch.setattr(Identifier, "generation", spy)
-    detect = {"ratio": 50.0, "holdoff": 6.0, "discount": 0.125}
-    sc, plain = _detect_run(detect)
-    counts_plain, per_sample[:] = list(per_sample), []
-    sc, burst = _detect_run({**detect, "burst": 2.0, "burst_generations": 3, "burst_delay": delay})
-    counts = np.array(per_sample)
-    assert sc.loop.generations_per_sample == 1 and len(burst.detections) >= 1
-    dt = sc.loop.dt
-    k_det = int(round(burst.detections[0] / dt))
-    k_start = k_det + int(round(delay / dt))  # the burst's first sample
-    first = int(np.flatnonzero(np.isfinite(burst.best_cost))[0])  # the first sample that learns
-    j0 = k_start - first
-    steps = int(round(2.0 / dt))
-    assert np.all(counts[:j0] == 1)
-    assert np.all(counts[j0 : j0 + steps + 1] == 3)
-    if len(burst.detections) == 1:
-        assert np.all(counts[j0 + steps + 1 :] == 1)
-    assert set(counts_plain) == {1} and plain.detections[0] == burst.detections[0]
-    for name in ("theta", "u", "best_cost"):
-        a, b = getattr(plain, name), getattr(burst, name)
-        assert np.array_equal(a[:k_start], b[:k_start], equal_nan=True)  # the burst's first sample differs
-        assert not np.array_equal(a, b, equal_nan=True)  # the burst acted
-
-
-def test_detector_burst_settings_are_checked():
-    for bad in (
-        {"burst": -1.0},
-        {"burst": math.inf},
-        {"burst_delay": -0.5},
-        {"burst_generations": 0},
-        {"burst_generations": 2.5},
-    ):
-        with pytest.raises(ValueError, match="detect.burst"):
-            scenario_from_mapping({"detect": bad})
-        with pytest.raises(ValueError, match="detect.burst"):
-            DetectConfig(**bad)
-    assert DetectConfig().burst == scenario_from_mapping({}).loop.detect.burst
 
 
 def test_detector_rescales_the_prior_by_the_least_squares_gain(monkeypatch):

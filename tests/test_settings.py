@@ -3,6 +3,7 @@ checks (and the messages) a scenario file gets; the scenario layer derives its k
 
 import dataclasses
 import math
+import re
 
 import pytest
 
@@ -44,7 +45,7 @@ def test_loop_config_rejects_bad_values_from_python(changes, match):
     ("cls", "changes", "match"),
     [
         (CatchConfig, {"speed": -1.0}, r"^catch.speed must be >= 0"),
-        (CatchConfig, {"learn": 1}, r"^catch.learn must be true or false"),
+        (CatchConfig, {"gain": True}, r"^catch.gain must be a number"),
         (DetectConfig, {"time_constant": 0.0}, r"^detect.time_constant must be > 0"),
         (FaultConfig, {"spike_rate": 2.0}, r"^faults.spike_rate must be <= 1"),
         (ExcitationConfig, {"hold_min": 5.0}, r"hold_min must not exceed"),
@@ -124,3 +125,29 @@ def test_every_config_field_with_a_range_is_checked():
                 continue
             with pytest.raises(ValueError):
                 cls(**{f.name: (rng.high * 10 + 10) if not rng.integer else int(rng.high * 10 + 10)})
+
+
+@pytest.mark.parametrize(
+    ("key", "neutral", "other"),
+    [
+        ("controller_average", 1, 10),
+        ("identifier.anchor_rows", 0, 50),
+        ("catch.learn", True, False),
+        ("catch.discount", 1.0, 0.05),
+        ("detect.burst", 0.0, 40.0),
+        ("detect.burst_delay", 0, 20.0),
+    ],
+)
+def test_removed_settings_accept_only_their_former_default(key, neutral, other):
+    """A file written before the settings audit still loads where it gave a removed setting its
+    former default (which changed nothing); any other value is refused, naming the setting."""
+    table, _, name = key.rpartition(".")
+
+    def data(value):
+        return {name: value} if not table else {table: {name: value}}
+
+    assert scenario_from_mapping(data(neutral)).loop == LoopConfig()
+    with pytest.raises(ValueError, match=rf"^{re.escape(key)} was removed .* got {other!r}$"):
+        scenario_from_mapping(data(other))
+    with pytest.raises(TypeError):
+        LoopConfig(controller_average=1)  # not a field any more

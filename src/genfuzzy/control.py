@@ -8,7 +8,6 @@ a copy of the online identifier's best chromosome), a PID baseline and the exact
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,9 +30,9 @@ class CatchConfig:
     than ``speed`` rad/s for ``confirm`` samples in a row with one sign, the controller adds
     ``-gain * (e + lead * de/dt)`` (``e`` the speed error) until ``|e|`` falls below
     ``release * speed``. The lead (s, the armature's La/Ra by default) cancels the motor's lag,
-    so the brake damps instead of pumping the swing. When a catch starts the window's rows are
-    weighted by ``discount``; with ``learn`` false the rows holding a braking sample stay out of
-    the window. ``speed = 0`` turns it off (the paper's pure inverse).
+    so the brake damps instead of pumping the swing; the braking samples stay in the window (the
+    identifier learns from the voltage applied). ``speed = 0`` turns it off (the paper's pure
+    inverse).
     """
 
     speed: float = setting(
@@ -42,8 +41,6 @@ class CatchConfig:
     gain: float = setting(10.0, low=0, high=1e4, unit="V s/rad", doc="brake gain")
     confirm: int = setting(3, low=1, high=1000, integer=True, doc="samples in a row beyond the speed")
     release: float = setting(0.5, low=0, high=1, doc="release below this fraction of the speed")
-    learn: bool = setting(True, boolean=True, doc="braking samples enter the window")
-    discount: float = setting(1.0, low=0, high=1, doc="weight factor of the window's rows at a catch")
     lead: float = setting(1.0, low=0, high=100, unit="s", doc="lead of the brake (the motor's La/Ra)")
 
     def __post_init__(self):
@@ -57,7 +54,6 @@ class Catch:
         self.config = config
         self.dt = dt
         self.catching = False
-        self.since = math.inf  # samples since the catch last braked
         self.samples = 0  # braking samples so far
         self._run = 0  # consecutive samples beyond the threshold, signed
         self._err = self._prev_err = 0.0
@@ -85,9 +81,7 @@ class Catch:
     def brake(self) -> float:
         """The voltage (V) to subtract this sample (0 while not catching)."""
         if not self.catching:
-            self.since += 1
             return 0.0
-        self.since = 0
         self.samples += 1
         cfg = self.config
         return cfg.gain * (self._err + cfg.lead * (self._err - self._prev_err) / self.dt)
@@ -123,8 +117,7 @@ class FuzzyInverse:
         self.query = online.scaling.apply(regressor_rows(hist.yr, hist.u, i + spec.lead, spec, self.dt))
         u, self.unfired = online.output(self.query)
         u += feedback(self.gains, hist, i, k, self.dt)
-        if self.catch.update(k, i, hist) and self.catch.config.discount != 1.0:
-            online.window.discount(self.catch.config.discount)
+        self.catch.update(k, i, hist)
         u -= self.catch.brake()
         return u
 

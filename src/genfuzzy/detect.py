@@ -30,9 +30,7 @@ class DetectConfig:
     at ``ratio * filter_scale`` (the filter smooths a change's first innovations).
 
     After a detection, for ``rescale`` s the least-squares prior is the one held at the detection
-    times a gain fitted to the new rows (a load change mostly scales the inverse). With ``burst`` >
-    0 the identifier runs ``burst_generations`` generations per sample from ``burst_delay`` s after
-    the detection for ``burst`` s.
+    times a gain fitted to the new rows (a load change mostly scales the inverse).
     """
 
     ratio: float = setting(400.0, low=0, high=1e6, doc="innovation-to-cost ratio of a change (0: off)")
@@ -44,9 +42,6 @@ class DetectConfig:
     discount: float = setting(0.03, low=0, high=1, doc="weight factor of the window's rows at a detection")
     rescale: float = setting(10.0, low=0, high=1e6, unit="s", doc="prior rescaled for this long (0: off)")
     filter_scale: float = setting(0.05, low=0, low_open=True, high=1e3, doc="ratio factor under the filter")
-    burst: float = setting(0.0, low=0, high=1e6, unit="s", doc="extra generations for this long (0: off)")
-    burst_generations: int = setting(4, low=1, high=1000, integer=True, doc="generations per burst sample")
-    burst_delay: float = setting(0.0, low=0, high=1e6, unit="s", doc="burst start after the detection")
 
     def __post_init__(self):
         validate(self, "detect.")

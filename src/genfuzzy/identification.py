@@ -591,20 +591,6 @@ class Identifier:
         out, unfired = fuzzy.evaluate_population(c, w, y, row, return_unfired=True)
         return float(out[0]), bool(unfired[0])
 
-    def mean_output(self, genes: np.ndarray, xn: np.ndarray) -> float:
-        """The mean of the outputs of chromosomes ``genes`` (M, G) at one normalized row ``xn``.
-
-        One vectorized evaluation of the M chromosomes (the online controller's mean over its
-        last best chromosomes, ``LoopConfig.controller_average``).
-        """
-        c, w, y, a = self.config.decode(np.asarray(genes, dtype=np.float64))
-        row = np.ascontiguousarray(xn, dtype=np.float64)[None, :]
-        if a is not None:
-            out = evaluate_linear(c, w, y, a, row)
-        else:
-            out = fuzzy.evaluate_population(c, w, y, row)
-        return float(np.mean(out))
-
     def best_system(self) -> fuzzy.FuzzySystem:
         """The fuzzy system of the best chromosome (built every online sample).
 

@@ -87,10 +87,6 @@ class LoopConfig:
     online_mutation_scale: float = setting(
         0.05, key="identifier.online_mutation_scale", low=0, high=100, doc="mutation steps online, relative"
     )
-    anchor_rows: int = setting(
-        0, key="identifier.anchor_rows", low=0, high=10**6, integer=True, doc="warm-start rows kept (0: off)"
-    )
-    anchor_weight: float = setting(0.1, key="identifier.anchor_weight", low=0, high=1e6, doc="their weight")
     ridge_target: str = setting(
         "warm", key="identifier.ridge_target", choices=("previous", "warm"), doc="least-squares prior"
     )
@@ -110,7 +106,6 @@ class LoopConfig:
         None, low=0, low_open=True, high=1e4, allow_none=True, unit="V", doc="input saturation"
     )
     controller: str = setting("fuzzy", choices=CONTROLLERS, doc="fuzzy inverse, PID or exact inverse")
-    controller_average: int = setting(1, low=1, high=1000, integer=True, doc="mean of the last bests")
     pid_gains: tuple = (5.0, 20.0, 5.0)
     feedback_gains: tuple = (0.0, 0.0)
     catch: CatchConfig = field(default_factory=CatchConfig)
@@ -314,13 +309,11 @@ def _controller(config: LoopConfig, online, plant):
     return ExactInverse(plant, config.reference, config.dt, config.n_samples, config.feedback_gains)
 
 
-def _may_learn(config: LoopConfig, hist: History, i: int, k: int, since_catch: float) -> bool:
-    """Whether sample ``k``'s row may enter the window: online learning on, a full row, every lag
-    valid, and (with ``catch.learn`` false) no braking sample in the row or its target."""
+def _may_learn(config: LoopConfig, hist: History, i: int, k: int) -> bool:
+    """Whether sample ``k``'s row may enter the window: online learning on, a full row and every
+    lag valid."""
     spec = config.identifier.regressor
     if config.generations_per_sample <= 0 or k < spec.first_row + 1:
-        return False
-    if not config.catch.learn and since_catch <= spec.max_lag + spec.lead:
         return False
     return all(hist.valid[i - j] for j in spec.y_lags)
 
@@ -400,7 +393,7 @@ def _run_online(config: LoopConfig, rng, callback, stop, log, observer) -> RunRe
                 break
         hist.record_y(i, y)
         if online is not None:
-            if _may_learn(config, hist, i, k, controller.catch.since):
+            if _may_learn(config, hist, i, k):
                 if online.learn(hist.yf, hist.uf, i, k, ga_rng) and observer is not None:
                     system = online.ident.best_system()
                 cols["best_cost"][k] = online.ident.state.best_cost

@@ -10,7 +10,6 @@ model, slowly averaged, rescaled after a detected change); see :class:`~genfuzzy
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import replace
 from typing import TYPE_CHECKING
 
@@ -189,10 +188,6 @@ class OnlineIdentifier:
         if config.ridge_target == "warm" and ident.config.mode == "hybrid":
             _, _, y0, a0 = ident.config.decode(ident.state.best_genes)
             self.prior = (y0.copy(), None if a0 is None else a0.copy())
-        self.anchor = None
-        if config.anchor_rows > 0 and ident.config.linear:
-            ia = np.linspace(0, te.size - 1, min(config.anchor_rows, te.size)).round().astype(np.int64)
-            self.anchor = (Xe[ia], te[ia])
         if config.online_mutation_scale != 1.0:
             ga = ident.config.ga
             scale = ga.mutation_scale * config.online_mutation_scale
@@ -203,9 +198,6 @@ class OnlineIdentifier:
         self._rescale_base = None  # the prior held at the last detection, while the rescale lasts
         self._rescale_rows = 0
         self._rescale_end = -1
-        self._burst = (0, -1)  # first and last samples of the burst after a detection
-        m = config.controller_average
-        self.recent_best = deque(maxlen=m) if m > 1 else None
 
     @property
     def scaling(self):
@@ -226,14 +218,10 @@ class OnlineIdentifier:
         Xw, tw, weights = self._data()
         ran = False
         if Xw.shape[0] >= min(config.window, 4 * spec.n_inputs):
-            b0, b1 = self._burst
-            gens = config.detect.burst_generations if b0 <= k <= b1 else config.generations_per_sample
-            for g in range(gens):
+            for g in range(config.generations_per_sample):
                 self.ident.generation(Xw, tw, ga_rng, moved=(g == 0), weights=weights, prior=self.prior)
             self._average_prior()
             ran = True
-        if self.recent_best is not None:
-            self.recent_best.append(self.ident.state.best_genes.copy())
         return ran
 
     def _on_detection(self, k: int) -> None:
@@ -243,9 +231,6 @@ class OnlineIdentifier:
         if detect.rescale > 0 and self.prior is not None:
             self._rescale_base, self._rescale_rows = self.prior, 0
             self._rescale_end = k + int(round(detect.rescale / self.dt))
-        if detect.burst > 0:
-            start = k + int(round(detect.burst_delay / self.dt))
-            self._burst = (start, start + int(round(detect.burst / self.dt)))
 
     def _update_rescale(self, k: int) -> None:
         if self._rescale_base is None:
@@ -258,18 +243,13 @@ class OnlineIdentifier:
             self.prior = _rescaled_prior(self.ident, self._rescale_base, self.window, self._rescale_rows)
 
     def _data(self):
-        """The window's rows, targets and weights (forgetting, discounts, anchor rows)."""
+        """The window's rows, targets and weights (forgetting and discounts)."""
         window = self.window
         Xw, tw = window.view()
         weights = None if self.decay is None else self.decay[window.ages()]
         own = window.weights()
         if own is not None:
             weights = own if weights is None else weights * own
-        if self.anchor is not None:
-            Xw = np.concatenate([Xw, self.anchor[0]])
-            tw = np.concatenate([tw, self.anchor[1]])
-            aw = np.full(self.anchor[1].size, self.config.anchor_weight)
-            weights = np.concatenate([np.ones(tw.size - aw.size) if weights is None else weights, aw])
         return Xw, tw, weights
 
     def _average_prior(self) -> None:
@@ -283,9 +263,6 @@ class OnlineIdentifier:
         self.prior = (p[0] + gain * (yb - p[0]), None if ab is None else p[1] + gain * (ab - p[1]))
 
     def output(self, xqn: np.ndarray) -> tuple[float, bool]:
-        """The controller's voltage (V) at the normalized query row ``xqn`` and whether no rule
-        fired: the best chromosome's output, or the mean over the last bests."""
-        u, unfired = self.ident.best_output(xqn)
-        if self.recent_best is not None and len(self.recent_best) > 1:
-            u = self.ident.mean_output(np.stack(self.recent_best), xqn)
-        return u, unfired
+        """The best chromosome's voltage (V) at the normalized query row ``xqn`` and whether no
+        rule fired: the controller's copy of the identifier."""
+        return self.ident.best_output(xqn)

@@ -92,6 +92,18 @@ GA_LIMITS = {  # key: (low, high, integer)
     "mutation_rate": (0.0, 1.0, False),
     "mutation_scale": (0.0, 1000.0, False),
 }
+#: Settings removed by the settings audit (docs/design.md): a file may still give the value they
+#: had by default, which changes nothing; any other value is refused, naming the setting.
+REMOVED = {
+    "controller_average": 1,
+    "identifier.anchor_rows": 0,
+    "identifier.anchor_weight": 0.1,
+    "catch.learn": True,
+    "catch.discount": 1.0,
+    "detect.burst": 0.0,
+    "detect.burst_generations": 4,
+    "detect.burst_delay": 0.0,
+}
 NAME_CHARS = set("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789._@+=,-")
 
 
@@ -207,9 +219,27 @@ def _disturbances(data: dict) -> tuple:
     return tuple(out)
 
 
+def _drop_removed(data: dict) -> None:
+    """Take the :data:`REMOVED` settings out of ``data`` (at their old default) or refuse them."""
+    for path, neutral in REMOVED.items():
+        table, _, key = path.rpartition(".")
+        node = data.get(table) if table else data
+        if not isinstance(node, dict) or key not in node:
+            continue
+        value = node.pop(key)
+        if type(value) is not type(neutral) and not (isinstance(neutral, float) and type(value) is int):
+            value = None
+        if value != neutral:
+            raise ValueError(
+                f"{path} was removed (it changed nothing measurable or stayed off: see the design "
+                f"notes); only its former default {neutral!r} is accepted, got {value!r}"
+            )
+
+
 def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
     """Map a scenario mapping (as read from TOML) onto the dataclasses: the :class:`Scenario`."""
     data = copy.deepcopy(data)
+    _drop_removed(data)
     _check_keys("", data, set(TOP_LEVEL_KEYS) | set(_TABLES))
     top = {k: v for k, v in data.items() if k not in _TABLES}
     seed = check_number("seed", top.get("seed", 0), low=0, high=2**63 - 1, integer=True)
