@@ -38,7 +38,7 @@ CASES = {
         "duration": 30.0,
         "disturbance": [{"time": 6.0, "mass": 4.0}],
         "detect": {"holdoff": 2.0, "ratio": 3.0},
-        "catch": {"learn": False},
+        "catch": {"speed": 0.5},
         "feedback": {"kp": 2.0, "kd": 0.5},
     },
     "pid-faults-load-change": {
