@@ -14,7 +14,6 @@ Run it alone to look at the pages without building the site::
 from __future__ import annotations
 
 import ast
-import dataclasses
 import json
 import math
 import re
@@ -192,111 +191,21 @@ def load(path: str):
 
 
 def scenario_keys_page() -> str:
-    rows, fallback = setting_rows()
+    from genfuzzy.scenarios import setting_rows
+
     head = (
-        "Every key a scenario file accepts, with its default and allowed range, generated from the "
-        "configuration dataclasses when the site builds.\n\n"
+        "Every key a scenario file accepts, with its default, allowed range and unit, generated from "
+        "the configuration dataclasses (`genfuzzy.scenarios.setting_rows`) when the site builds. A "
+        "`[[disturbance]]` table holds `time` and any `plant` keys it changes.\n\n"
     )
-    if fallback:
-        head += (
-            "```{note}\nThis table comes from the dataclass fields and their docstrings; the ranges are "
-            "those of the `ValueError` each setting raises.\n```\n\n"
-        )
     body = table(
-        ["key", "default", "range", "meaning"],
-        [[f"`{r['key']}`", f"`{r['default']}`", r.get("range", ""), r.get("doc", "")] for r in rows],
+        ["key", "default", "range", "unit", "meaning"],
+        [
+            [f"`{r['key']}`", f"`{_toml(r['default'])}`", r["range"], r["unit"], r["doc"]]
+            for r in setting_rows()
+        ],
     )
     return head + body
-
-
-def setting_rows() -> tuple[list[dict], bool]:
-    """The scenario keys: ``genfuzzy.scenarios.setting_rows()``, or the fallback (True)."""
-    try:
-        from genfuzzy.scenarios import setting_rows as rows
-    except ImportError:
-        return fallback_setting_rows(), True
-    return [dict(r) for r in rows()], False
-
-
-# FALLBACK (delete once genfuzzy.scenarios.setting_rows exists): the TOML keys of today's
-# genfuzzy.scenarios mapped by hand onto the dataclass fields that hold them.
-def fallback_setting_rows() -> list[dict]:
-    from genfuzzy.identification import IdentifierConfig
-    from genfuzzy.loop import CatchConfig, DetectConfig, ExcitationConfig, FaultConfig, LoopConfig
-    from genfuzzy.plant import ArmParams
-    from genfuzzy.reference import ReferenceConfig
-    from genfuzzy.scenarios import Scenario
-
-    loop = LoopConfig()
-    ident = IdentifierConfig()
-    rows = []
-
-    def add(key, default, cls, name):
-        rows.append({"key": key, "default": _toml(default), "range": "", "doc": _field_doc(cls, name)})
-
-    rows.append({"key": "seed", "default": "0", "range": "", "doc": "Root of the run's random streams."})
-    rows.append({"key": "name", "default": "the file name", "range": "", "doc": "Scenario name."})
-    for name in ("duration", "dt", "noise_std", "measurement_filter", "measurement_filter_order"):
-        add(name, getattr(loop, name), LoopConfig, name)
-    for name in ("voltage_limit", "controller", "controller_average", "angle_bound"):
-        add(name, getattr(loop, name), LoopConfig, name)
-    for name in ("sensor_max_jump", "stuck_samples", "max_invalid_samples"):
-        add(name, getattr(loop, name), LoopConfig, name)
-    add("log_every", None, Scenario, "log_every")
-    for f in dataclasses.fields(ArmParams):
-        add(f"plant.{f.name}", getattr(loop.plant, f.name), ArmParams, f.name)
-    for f in dataclasses.fields(ReferenceConfig):
-        if not f.name.startswith("_"):
-            add(f"reference.{f.name}", getattr(loop.reference, f.name), ReferenceConfig, f.name)
-    rows.append(
-        {"key": "disturbance.time", "default": "none", "range": "", "doc": "s: when a [[disturbance]] acts."}
-    )
-    rows.append(
-        {
-            "key": "disturbance.<plant field>",
-            "default": "none",
-            "range": "",
-            "doc": "The plant parameters it changes (any plant key).",
-        }
-    )
-    rows.append({"key": "identifier.preset", "default": '"default"', "range": "", "doc": "default or paper."})
-    add("identifier.rules", ident.n_rules, IdentifierConfig, "n_rules")
-    regressor = type(ident.regressor)
-    for f in dataclasses.fields(regressor):
-        add(f"identifier.{f.name}", getattr(ident.regressor, f.name), regressor, f.name)
-    for f in dataclasses.fields(IdentifierConfig):
-        if f.name not in ("n_rules", "regressor", "ga"):
-            add(f"identifier.{f.name}", getattr(ident, f.name), IdentifierConfig, f.name)
-    for name in (
-        "window",
-        "generations_per_sample",
-        "warm_generations",
-        "online_mutation_scale",
-        "anchor_rows",
-        "anchor_weight",
-        "ridge_target",
-        "prior_time_constant",
-        "forgetting",
-    ):
-        add(f"identifier.{name}", getattr(loop, name), LoopConfig, name)
-    rows.append({"key": "ga.preset", "default": "the identifier's", "range": "", "doc": "default or paper."})
-    for f in dataclasses.fields(type(ident.ga)):
-        add(f"ga.{f.name}", getattr(ident.ga, f.name), type(ident.ga), f.name)
-    for f in dataclasses.fields(ExcitationConfig):
-        add(f"excitation.{f.name}", getattr(loop.excitation, f.name), ExcitationConfig, f.name)
-    for key, value in zip(("kp", "ki", "kd"), loop.pid_gains, strict=True):
-        rows.append({"key": f"pid.{key}", "default": _toml(value), "range": "", "doc": "PID baseline gain."})
-    for key, value in zip(("kp", "kd"), loop.feedback_gains, strict=True):
-        doc = "Feedback gain added to the inverse controllers."
-        rows.append({"key": f"feedback.{key}", "default": _toml(value), "range": "", "doc": doc})
-    for table_name, cls, value in (
-        ("catch", CatchConfig, loop.catch),
-        ("detect", DetectConfig, loop.detect),
-        ("faults", FaultConfig, loop.faults),
-    ):
-        for f in dataclasses.fields(cls):
-            add(f"{table_name}.{f.name}", getattr(value, f.name), cls, f.name)
-    return rows
 
 
 def _toml(value) -> str:
@@ -309,34 +218,6 @@ def _toml(value) -> str:
     if isinstance(value, tuple):
         return "[" + ", ".join(_toml(v) for v in value) + "]"
     return f"{value:g}" if isinstance(value, float) else str(value)
-
-
-def _field_doc(cls, name: str) -> str:
-    """The first sentence of a field's entry in the class's numpydoc section, or its comment."""
-    from numpydoc.docscrape import NumpyDocString
-
-    doc = NumpyDocString(cls.__doc__ or "")
-    for section in ("Attributes", "Parameters"):
-        for param in doc[section]:
-            if name in [n.strip() for n in param.name.split(",")]:
-                text = " ".join(param.desc).strip() or param.type
-                return _first_sentence(text)
-    import inspect
-
-    try:
-        source = inspect.getsource(cls)
-    except (OSError, TypeError):
-        return ""
-    match = re.search(rf"^\s+{name}\s*:[^=\n]*=[^#\n]*#\s*(.+)$", source, re.M)
-    return match.group(1).strip() if match else ""
-
-
-def _first_sentence(text: str) -> str:
-    text = re.sub(r"\s+", " ", text).replace("|", "\\|")
-    text = re.sub(r":\w+:`~?(?:[\w.]+\.)?([\w]+)`", r"`\1`", text)  # Sphinx roles, as code
-    text = text.replace("``", "`")
-    cut = re.search(r"(?<=[a-z0-9)\]])\. (?=[A-Z(`])", text)
-    return text[: cut.start() + 1] if cut else text
 
 
 # --------------------------------------------------------------------------------------------

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import copy
 import tomllib
-from dataclasses import MISSING, dataclass, fields, replace
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
 from .control import CatchConfig
@@ -389,10 +389,10 @@ def setting_rows() -> list[dict]:
     rows.append(
         {
             "key": "disturbance.time",
-            "default": MISSING,
-            "range": "(0, duration)",
+            "default": None,
+            "range": "required, in (0, duration)",
             "unit": "s",
-            "doc": "with plant keys",
+            "doc": "when the plant keys of a [[disturbance]] take their new values",
         }
     )
-    return [r for r in rows if r["default"] is not MISSING or r["key"] == "disturbance.time"]
+    return rows
