@@ -352,6 +352,19 @@ def _plain_rows(obj, prefix: str, limits: dict | None = None, names=None) -> lis
     return rows
 
 
+_PLANT_UNITS = {
+    "mass": ("kg", "load mass m"),
+    "length": ("m", "distance d of the load from the joint"),
+    "inertia": ("kg m^2", "link inertia J (the load adds m d^2)"),
+    "friction": ("N m s/rad", "viscous friction B"),
+    "resistance": ("ohm", "armature resistance Ra"),
+    "inductance": ("H", "armature inductance La"),
+    "back_emf": ("V s/rad", "back-emf constant Ke"),
+    "torque_constant": ("N m/A", "torque constant Kt"),
+    "gravity": ("m/s^2", "gravity g"),
+}
+
+
 def setting_rows() -> list[dict]:
     """Every key a scenario file may hold: ``key``, ``default``, ``range`` (text), ``unit``,
     ``doc``; generated from the dataclasses, so the documentation cannot drift from them."""
@@ -362,7 +375,10 @@ def setting_rows() -> list[dict]:
     ]
     rows += [r for r in _rows(LoopConfig) if "." not in r["key"]]
     plant_lim = {f.name: (0, PLANT_MAX, False) for f in fields(ArmParams)}
-    rows += _plain_rows(ArmParams(), "plant.", plant_lim)
+    plant_rows = _plain_rows(ArmParams(), "plant.", plant_lim)
+    for row in plant_rows:
+        row["unit"], row["doc"] = _PLANT_UNITS[row["key"].split(".", 1)[1]]
+    rows += plant_rows
     rows += _rows(ReferenceConfig)
     rows.append(
         {
