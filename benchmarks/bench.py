@@ -15,7 +15,7 @@ One run, one thread, ratios measured side by side:
 Prints a table on stdout (progress on stderr), writes ``OUT/bench.json`` and ``OUT/scaling.png``.
 
     python benchmarks/bench.py --out bench-results            # full run (a few minutes)
-    python benchmarks/bench.py --out /tmp/b --quick             # seconds, for the smoke test
+    python benchmarks/bench.py --out bench-quick --quick        # seconds, for the smoke test
 """
 
 import os
@@ -61,9 +61,9 @@ from genfuzzy.loop import run_online  # noqa: E402
 from genfuzzy.scenarios import scenario_from_mapping  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
-# ../shared/peers beside the repository (as in CI and the developers' checkouts), else /work/shared.
-_BESIDE = Path(__file__).resolve().parents[2] / "shared" / "peers" / "bench_peers.py"
-DEFAULT_PEERS = _BESIDE if _BESIDE.is_file() else Path("/work/shared/peers/bench_peers.py")
+ROOT = HERE.parent  # the repository root
+#: The shared peers' benchmark, ../shared/peers beside the repository root; $GENFUZZY_PEERS overrides.
+DEFAULT_PEERS = Path(os.environ.get("GENFUZZY_PEERS", ROOT.parent / "shared" / "peers" / "bench_peers.py"))
 W_MIN = 1e-3  # widths clipped as the peers do: effective width max(w, 1e-3)
 REL_TOL = 1e-12  # genfuzzy's cost against the peers' mse_population
 ONLINE_GENERATIONS = (0, 1, 2, 4, 8)  # per sample; 0 = identifier frozen (loop overhead)
@@ -77,6 +77,14 @@ TARGETS = {"median_ms_at_most": 1.0, "speedup_vs_fastest_peer_at_least": 40.0, "
 
 def log(*parts) -> None:
     print(*parts, file=sys.stderr, flush=True)
+
+
+def _shown(path: Path) -> str:
+    """``path`` relative to the repository root when it lies beside it (no machine path in the JSON)."""
+    try:
+        return os.path.relpath(path.resolve(), ROOT)
+    except ValueError:  # another drive
+        return path.name
 
 
 def load_peers(path: Path):
@@ -713,7 +721,13 @@ def table(res: dict) -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", required=True, help="directory for bench.json and scaling.png")
-    ap.add_argument("--peers", type=Path, default=DEFAULT_PEERS, help="path of bench_peers.py")
+    ap.add_argument(
+        "--peers",
+        type=Path,
+        default=DEFAULT_PEERS,
+        help="path of bench_peers.py (default: ../shared/peers/bench_peers.py beside the repository "
+        "root, or $GENFUZZY_PEERS)",
+    )
     ap.add_argument(
         "--quick", action="store_true", help="tiny repetition counts (seconds); numbers are noise"
     )
@@ -759,7 +773,7 @@ def main(argv=None) -> int:
     out_dir.mkdir(parents=True, exist_ok=True)
     bp = load_peers(args.peers)
     started = time.perf_counter()
-    res = {"machine": machine(), "quick": args.quick, "peers_path": str(args.peers)}
+    res = {"machine": machine(), "quick": args.quick, "peers_path": _shown(args.peers)}
     res["generation"] = bench_generation(bp, args)
     res["online"] = bench_online(args)
     res["paper"] = {}
