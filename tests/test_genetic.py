@@ -610,37 +610,6 @@ def test_compiled_ask_rejects_negative_costs_like_cost_to_weight():
         ask(reevaluate(state, cost), config, np.random.default_rng(0))
 
 
-@pytest.mark.parametrize("size", [0, 1, 3, 255, 256, 257, 258, 259, 260, 1000, 31200, 31203])
-@pytest.mark.parametrize("seed", [0, 2, 12345])
-def test_compiled_uniform_draws_are_numpys_bit_for_bit(size, seed):
-    """The compiled PCG64 fill gives rng.random's numbers and leaves the generator where it does,
-    also after draws that set the 32-bit buffer (rng.integers of uint32) and with other streams."""
-    from genfuzzy import genetic
-
-    for prefix in (lambda r: None, lambda r: r.integers(0, 10, 3, dtype=np.uint32), lambda r: r.random(7)):
-        rng_a, rng_b = np.random.default_rng(seed), np.random.default_rng(seed)
-        prefix(rng_a)
-        prefix(rng_b)
-        fast = genetic._uniform(rng_a, (size,))
-        slow = rng_b.random(size)
-        np.testing.assert_array_equal(fast, slow)
-        assert rng_a.bit_generator.state == rng_b.bit_generator.state
-        np.testing.assert_array_equal(rng_a.standard_normal(5), rng_b.standard_normal(5))
-    rng_a = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(3,)))
-    rng_b = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(3,)))
-    np.testing.assert_array_equal(genetic._uniform(rng_a, (4, 300)), rng_b.random((4, 300)))
-    assert rng_a.bit_generator.state == rng_b.bit_generator.state
-
-
-def test_compiled_uniform_falls_back_for_other_bit_generators():
-    from genfuzzy import genetic
-
-    for bit_generator in (np.random.MT19937, np.random.PCG64DXSM, np.random.Philox):
-        rng_a, rng_b = np.random.Generator(bit_generator(4)), np.random.Generator(bit_generator(4))
-        np.testing.assert_array_equal(genetic._uniform(rng_a, (3, 400)), rng_b.random((3, 400)))
-        np.testing.assert_array_equal(rng_a.random(9), rng_b.random(9))
-
-
 @pytest.mark.parametrize("population, elite, n_genes", [(11, 2, 37), (5, 4, 1), (50, 10, 780), (7, 1, 300)])
 @pytest.mark.parametrize("alpha_per", ["gene", "child", "generation"])
 @pytest.mark.parametrize("bounded", [False, True])

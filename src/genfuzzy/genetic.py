@@ -35,9 +35,6 @@ from ._kernels import HAVE_NUMBA  # one switch for every compiled path (GENFUZZY
 
 if HAVE_NUMBA:
     import numba
-    from llvmlite import ir as _llvm_ir
-    from numba.core import types as _nb_types
-    from numba.extending import intrinsic as _intrinsic
 
 __all__ = [
     "GAConfig",
@@ -641,190 +638,7 @@ if HAVE_NUMBA:
         return idx
 
 
-# --------------------------------------------------------------------------------------------------
-# Uniform draws of NumPy's default generator (PCG64), compiled: the same numbers, the same state after.
-#
-# ``rng.random(n)`` calls PCG64's ``next_double`` through a function pointer once per number and is
-# bound by the latency of the 128-bit LCG step (about 2.7 ns a number here). The step is affine,
-# ``s -> M s + inc (mod 2**128)``, so four interleaved streams advanced by its fourth power draw
-# numbers 4q, 4q + 1, 4q + 2, 4q + 3 independently (1.3 ns a number, bound by the multiplier port);
-# the output function (XSL-RR, then ``(x >> 11) * 2**-53``) is NumPy's, so the numbers are the same
-# bit for bit, and the generator is left in the state ``rng.random(n)`` leaves it in.
-
-_PCG_MULT = 0x2360ED051FC65DA44385DF649FCCF645  # PCG_DEFAULT_MULTIPLIER_128 (NumPy's pcg64.h)
-_U64 = (1 << 64) - 1
-_FAST_UNIFORM_MIN = 256  # below this the state round trip (about 2 us) costs more than it saves
-
-
-def _uniform(rng: np.random.Generator, shape) -> np.ndarray:
-    """``rng.random(shape)``: the same numbers and the same generator state afterwards."""
-    bg = rng.bit_generator
-    size = int(np.prod(shape))
-    if not HAVE_NUMBA or type(bg) is not np.random.PCG64 or size < _FAST_UNIFORM_MIN:
-        return rng.random(shape)
-    out = np.empty(size)
-    with bg.lock:
-        st = bg.state
-        s, inc = st["state"]["state"], st["state"]["inc"]
-        hi, lo = _pcg64_fill(
-            out,
-            np.uint64(s >> 64),
-            np.uint64(s & _U64),
-            np.uint64(inc >> 64),
-            np.uint64(inc & _U64),
-            np.uint64(_PCG_MULT >> 64),
-            np.uint64(_PCG_MULT & _U64),
-        )
-        st["state"]["state"] = (int(hi) << 64) | int(lo)
-        bg.state = st
-    return out.reshape(shape)
-
-
 if HAVE_NUMBA:
-
-    @_intrinsic
-    def _u128_muladd(typingctx, ah, al, bh, bl, ch, cl):
-        """``a * b + c mod 2**128`` of 128-bit numbers given as (high, low) uint64 halves."""
-        u64 = _nb_types.uint64
-        sig = _nb_types.UniTuple(u64, 2)(u64, u64, u64, u64, u64, u64)
-
-        def codegen(context, builder, signature, args):
-            i128 = _llvm_ir.IntType(128)
-            s64 = _llvm_ir.Constant(i128, 64)
-
-            def join(h, lo):
-                return builder.or_(builder.shl(builder.zext(h, i128), s64), builder.zext(lo, i128))
-
-            r = builder.add(
-                builder.mul(join(args[0], args[1]), join(args[2], args[3])), join(args[4], args[5])
-            )
-            hi = builder.trunc(builder.lshr(r, s64), _llvm_ir.IntType(64))
-            return context.make_tuple(
-                builder, signature.return_type, [hi, builder.trunc(r, _llvm_ir.IntType(64))]
-            )
-
-        return sig, codegen
-
-    @_intrinsic
-    def _pcg_double(typingctx, h, lo):
-        """NumPy's ``pcg64_next_double`` of a stepped state: XSL-RR output, ``(x >> 11) * 2**-53``."""
-        sig = _nb_types.float64(_nb_types.uint64, _nb_types.uint64)
-
-        def codegen(context, builder, signature, args):
-            i64 = _llvm_ir.IntType(64)
-            hv, lv = args
-            x = builder.xor(hv, lv)
-            rot = builder.lshr(hv, _llvm_ir.Constant(i64, 58))
-            left = builder.and_(builder.sub(_llvm_ir.Constant(i64, 0), rot), _llvm_ir.Constant(i64, 63))
-            r = builder.or_(builder.lshr(x, rot), builder.shl(x, left))
-            d = builder.uitofp(builder.lshr(r, _llvm_ir.Constant(i64, 11)), _llvm_ir.DoubleType())
-            return builder.fmul(d, _llvm_ir.Constant(_llvm_ir.DoubleType(), 1.0 / 9007199254740992.0))
-
-        return sig, codegen
-
-    @numba.njit(cache=True, inline="always")
-    def _pcg_lanes(sh, sl, ih, il, mh, ml):
-        """Four interleaved streams of the state s: the states of its next draws 0, 1, 2, 3 and the
-        four-step map ``s -> a4 s + b4`` that advances each lane to its next draw (as 12 halves)."""
-        z = np.uint64(0)
-        a2h, a2l = _u128_muladd(mh, ml, mh, ml, z, z)  # two steps: s -> a2 s + b2
-        b2h, b2l = _u128_muladd(mh, ml, ih, il, ih, il)
-        a4h, a4l = _u128_muladd(a2h, a2l, a2h, a2l, z, z)
-        b4h, b4l = _u128_muladd(a2h, a2l, b2h, b2l, b2h, b2l)
-        s0h, s0l = _u128_muladd(mh, ml, sh, sl, ih, il)
-        s1h, s1l = _u128_muladd(mh, ml, s0h, s0l, ih, il)
-        s2h, s2l = _u128_muladd(mh, ml, s1h, s1l, ih, il)
-        s3h, s3l = _u128_muladd(mh, ml, s2h, s2l, ih, il)
-        return (s0h, s0l, s1h, s1l, s2h, s2l, s3h, s3l, a4h, a4l, b4h, b4l)
-
-    @numba.njit(cache=True, inline="always")
-    def _pcg_take(out, m, lanes, lh, ll):
-        """Fill out[:m] from the lanes; returns the advanced lanes and the state of the last draw
-        (lh, ll when m = 0). Only the last call of a stream may take an m that is not a multiple of 4."""
-        s0h, s0l, s1h, s1l, s2h, s2l, s3h, s3l, a4h, a4l, b4h, b4l = lanes
-        k = 0
-        while k + 4 <= m:
-            out[k] = _pcg_double(s0h, s0l)
-            out[k + 1] = _pcg_double(s1h, s1l)
-            out[k + 2] = _pcg_double(s2h, s2l)
-            out[k + 3] = _pcg_double(s3h, s3l)
-            lh, ll = s3h, s3l
-            s0h, s0l = _u128_muladd(a4h, a4l, s0h, s0l, b4h, b4l)
-            s1h, s1l = _u128_muladd(a4h, a4l, s1h, s1l, b4h, b4l)
-            s2h, s2l = _u128_muladd(a4h, a4l, s2h, s2l, b4h, b4l)
-            s3h, s3l = _u128_muladd(a4h, a4l, s3h, s3l, b4h, b4l)
-            k += 4
-        if k < m:
-            out[k] = _pcg_double(s0h, s0l)
-            lh, ll = s0h, s0l
-        if k + 1 < m:
-            out[k + 1] = _pcg_double(s1h, s1l)
-            lh, ll = s1h, s1l
-        if k + 2 < m:
-            out[k + 2] = _pcg_double(s2h, s2l)
-            lh, ll = s2h, s2l
-        return (s0h, s0l, s1h, s1l, s2h, s2l, s3h, s3l, a4h, a4l, b4h, b4l), lh, ll
-
-    @numba.njit(cache=True)
-    def _pcg64_fill(out, sh, sl, ih, il, mh, ml):
-        """Fill ``out`` with the next uniform doubles of the PCG64 state s (increment inc, multiplier
-        m; all as (high, low) halves); returns the state after the last draw."""
-        lanes = _pcg_lanes(sh, sl, ih, il, mh, ml)
-        _, lh, ll = _pcg_take(out, out.shape[0], lanes, sh, sl)
-        return lh, ll
-
-    @numba.njit(cache=True)
-    def _select_cross_pcg(cost, method, genes, n, u_rows, u_cols, low, span, sh, sl, ih, il, mh, ml):
-        """Roulette selection and intermediate crossover with their uniform draws from PCG64.
-
-        The draws come in :func:`ask_reference`'s order: 2 n for the roulette wheel
-        (:func:`_weights_jit`, then :func:`_roulette_jit`'s search on each), then the
-        ``u_rows x u_cols`` alphas, ``alpha = low + span u``, used as in :func:`_breed_jit`.
-        Returns the children before mutation, the generator state after the last draw and
-        whether a finite cost is negative (then nothing is drawn, for the caller to raise).
-        The draws are made by :func:`_pcg64_fill` calls (a separate function: inlined here, its
-        loop compiled 40 % slower), one per child for per-gene alphas, into a buffer that stays in
-        L1 (no (n, G) array of draws: 3 us less in a GA generation than one call for all).
-        """
-        P = cost.shape[0]
-        G = genes.shape[1]
-        weight, negative = _weights_jit(cost, method)
-        if negative:
-            return np.empty((0, G)), sh, sl, True
-        cum = np.cumsum(weight)
-        total = cum[-1]
-        last = 0
-        for p in range(P):
-            if weight[p] != 0.0:
-                last = p
-        n_sel = 2 * n
-        sel = np.empty(n_sel)
-        lh, ll = _pcg64_fill(sel, sh, sl, ih, il, mh, ml)
-        parents = np.empty(n_sel, np.int64)
-        for k in range(n_sel):
-            idx = np.searchsorted(cum, sel[k] * total, side="right")
-            parents[k] = idx if idx <= last else last
-        out = np.empty((n, G))
-        if u_cols > 1:  # per gene: row by row, the alphas drawn into a buffer that stays in L1
-            buf = np.empty(G)
-            for i in range(n):
-                lh, ll = _pcg64_fill(buf, lh, ll, ih, il, mh, ml)
-                g1 = genes[parents[i]]
-                g2 = genes[parents[n + i]]
-                o = out[i]
-                for j in range(G):
-                    o[j] = (g2[j] - g1[j]) * (low + span * buf[j]) + g1[j]
-        else:
-            u = np.empty(u_rows)
-            lh, ll = _pcg64_fill(u, lh, ll, ih, il, mh, ml)
-            for i in range(n):
-                g1 = genes[parents[i]]
-                g2 = genes[parents[n + i]]
-                a = low + span * u[i if u_rows > 1 else 0]
-                o = out[i]
-                for j in range(G):
-                    o[j] = (g2[j] - g1[j]) * a + g1[j]
-        return out, lh, ll, False
 
     @numba.njit(cache=True)
     def _mutate_clip_jit(out, sigma, hits, steps, per_child, lower, upper):
@@ -856,56 +670,6 @@ if HAVE_NUMBA:
                 o[j] = x
 
 
-def _ask_pcg(state: GAState, config: GAConfig, rng: np.random.Generator, shape) -> np.ndarray:
-    """:func:`ask` for roulette selection on NumPy's PCG64: selection and crossover draws compiled."""
-    n = config.children
-    n_genes = state.genes.shape[1]
-    cost = np.asarray(state.cost, dtype=np.float64)
-    bg = rng.bit_generator
-    with bg.lock:
-        st = bg.state
-        s, inc = st["state"]["state"], st["state"]["inc"]
-        out, hi, lo, negative = _select_cross_pcg(
-            cost,
-            WEIGHTINGS.index(config.weighting),
-            state.genes,
-            n,
-            shape[0],
-            shape[1],
-            float(config.alpha_low),
-            float(config.alpha_high) - float(config.alpha_low),
-            np.uint64(s >> 64),
-            np.uint64(s & _U64),
-            np.uint64(inc >> 64),
-            np.uint64(inc & _U64),
-            np.uint64(_PCG_MULT >> 64),
-            np.uint64(_PCG_MULT & _U64),
-        )
-        if not negative:
-            st["state"]["state"] = (int(hi) << 64) | int(lo)
-            bg.state = st
-    if negative:  # the error of cost_to_weight, before any draw
-        cost_to_weight(cost, config.weighting)
-    noise = _noise(config.mutation_distribution, rng)
-    if config.mutation_per == "child":
-        hits = np.flatnonzero(rng.random(n) < config.mutation_rate)
-        steps = noise((hits.size, n_genes))
-    else:
-        p = config.mutation_rate if config.mutation_per == "gene" else config.mutation_rate / np.sqrt(n_genes)
-        hits = _bernoulli_positions(n * n_genes, p, rng)
-        steps = noise(hits.size)[:, None]
-    _mutate_clip_jit(
-        out,
-        config.mutation_scale * state.sigma,
-        np.asarray(hits, dtype=np.int64),
-        np.ascontiguousarray(steps, dtype=np.float64),
-        config.mutation_per == "child",
-        state.lower,
-        state.upper,
-    )
-    return out
-
-
 def ask(state: GAState, config: GAConfig, rng: np.random.Generator) -> np.ndarray:
     """Children of the current population, shape (P - elite, G). Does not modify ``state``.
 
@@ -924,11 +688,9 @@ def ask(state: GAState, config: GAConfig, rng: np.random.Generator) -> np.ndarra
     n = config.children
     n_genes = state.genes.shape[1]
     shape = {"gene": (n, n_genes), "child": (n, 1), "generation": (1, 1)}[config.alpha_per]
-    if config.selection == "roulette" and type(rng.bit_generator) is np.random.PCG64:
-        return _ask_pcg(state, config, rng, shape)
     parents = _select_fast(state.cost, 2 * n, config, rng)
     # rng.uniform(low, high) is low + (high - low) * rng.random(): the same draws, the same values.
-    u = _uniform(rng, shape)
+    u = rng.random(shape)
     noise = _noise(config.mutation_distribution, rng)
     if config.mutation_per == "child":
         hits = np.flatnonzero(rng.random(n) < config.mutation_rate)
