@@ -6,8 +6,9 @@ Measurements (``--measure``, any of):
 * ``generation``: bench.py section 1, one GA generation on the peers' task (warm-up 3, 30 timed
   generations, 20 repeats, no peers): median ms and its ask / population_cost / tell parts;
 * ``online``: a default ``run_online`` (``LoopConfig(duration=...)``, seed 0): median ms per
-  sample (gaps between the per-sample callbacks), the mean over the loop, and a digest of the
-  run's voltages and angles, so equal digests show that both trees computed the same run.
+  sample (gaps between the per-sample callbacks), the mean over the loop, the ms per sample spent
+  in the GA's ``ask`` (timed inside the same run, so its share of a sample is robust to load), and
+  a digest of the run's voltages and angles: equal digests show both trees computed the same run.
 
 Each round runs every measurement once per tree, trees alternating; the summary is the median
 over the rounds. On a shared machine only such interleaved comparisons mean something.
@@ -52,16 +53,27 @@ sys.path.insert(0, sys.argv[1])
 import numpy as np
 import genfuzzy
 assert genfuzzy.__file__.startswith(sys.argv[1]), genfuzzy.__file__
+import genfuzzy.identification as identification
 from genfuzzy.loop import LoopConfig, run_online
-gaps, last = [], [None]
+gaps, last, in_ask = [], [None], [0.0]
+ask = identification.ask
+def timed_ask(*args):
+    t0 = time.perf_counter()
+    children = ask(*args)
+    in_ask[0] += time.perf_counter() - t0
+    return children
+identification.ask = timed_ask  # the identifier's GA step, timed inside the run
 def tick(k, n):
     now = time.perf_counter()
-    if last[0] is not None:
+    if last[0] is None:
+        in_ask[0] = 0.0  # the warm start's generations are not the loop's
+    else:
         gaps.append(now - last[0])
     last[0] = now
 result = run_online(LoopConfig(duration=float(sys.argv[2])), 0, callback=tick)
 digest = hashlib.sha256(np.concatenate([result.u, result.y]).tobytes()).hexdigest()[:16]
-print(json.dumps({"ms": 1e3 * statistics.median(gaps), "parts": {"mean": result.ms_per_sample},
+print(json.dumps({"ms": 1e3 * statistics.median(gaps),
+                  "parts": {"mean": result.ms_per_sample, "ask": 1e3 * in_ask[0] / len(gaps)},
                   "digest": digest, "load": os.getloadavg()[0]}))
 """
 

@@ -5,6 +5,7 @@ Never asserts on timings: only that every number is there and positive.
 
 import json
 import math
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -13,7 +14,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 BENCH = ROOT / "benchmarks" / "bench.py"
-PEERS = ROOT.parent / "shared" / "peers" / "bench_peers.py"
+#: The shared peers' benchmark beside the repository root, as bench.py finds it; $GENFUZZY_PEERS overrides.
+PEERS = Path(os.environ.get("GENFUZZY_PEERS", ROOT.parent / "shared" / "peers" / "bench_peers.py"))
 
 
 def _positive(value) -> bool:
@@ -25,9 +27,8 @@ def _positive(value) -> bool:
 @pytest.mark.slow
 def test_bench_quick(tmp_path):
     pytest.importorskip("threadpoolctl")  # bench_peers.py imports it
-    peers = PEERS if PEERS.is_file() else Path("/work/shared/peers/bench_peers.py")
-    if not peers.is_file():
-        pytest.skip("bench_peers.py not found")
+    if not PEERS.is_file():
+        pytest.skip(f"bench_peers.py not found at {PEERS} (set GENFUZZY_PEERS)")
     out = tmp_path / "bench"
     proc = subprocess.run(
         [
@@ -39,7 +40,7 @@ def test_bench_quick(tmp_path):
             "--skip-peers",
             "--skip-paper",
             "--peers",
-            str(peers),
+            str(PEERS),
         ],
         capture_output=True,
         text=True,

@@ -12,7 +12,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from genfuzzy import _kernels, fuzzy
+from genfuzzy import fuzzy
+from genfuzzy._jit import fuzzy as _kernels
 from genfuzzy.fuzzy import (
     FuzzySystem,
     decode,
@@ -133,7 +134,7 @@ def test_numpy_fallback_through_the_public_functions(monkeypatch):
 
 def test_disable_jit_environment_variable():
     env = dict(os.environ, GENFUZZY_DISABLE_JIT="1")
-    code = "import genfuzzy._kernels as k; print(k.HAVE_NUMBA)"
+    code = "import genfuzzy._jit as k; print(k.HAVE_NUMBA)"
     done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     assert done.stdout.strip() == "False"
 

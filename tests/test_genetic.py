@@ -587,6 +587,7 @@ def test_paper_preset_makes_progress_on_sphere_20d(seed):
 @pytest.mark.parametrize("weighting", ["inverse", "inverse_relative", "rank"])
 def test_compiled_roulette_weights_equal_cost_to_weight(weighting):
     from genfuzzy import genetic
+    from genfuzzy._jit import genetic as kernels
 
     if not genetic.HAVE_NUMBA:
         pytest.skip("numba disabled")
@@ -596,7 +597,7 @@ def test_compiled_roulette_weights_equal_cost_to_weight(weighting):
         cost[rng.integers(0, 17, trial % 4)] = rng.choice([np.inf, np.nan, -np.inf])
         if trial == 29:
             cost[:] = np.nan
-        weight, negative = genetic._weights_jit(cost, genetic.WEIGHTINGS.index(weighting))
+        weight, negative = kernels.weights(cost, genetic.WEIGHTINGS.index(weighting))
         assert not negative
         np.testing.assert_array_equal(weight, cost_to_weight(cost, weighting))
 
@@ -614,9 +615,8 @@ def test_compiled_ask_rejects_negative_costs_like_cost_to_weight():
 @pytest.mark.parametrize("alpha_per", ["gene", "child", "generation"])
 @pytest.mark.parametrize("bounded", [False, True])
 def test_compiled_ask_matches_the_reference_over_generations(population, elite, n_genes, alpha_per, bounded):
-    """Odd numbers of selection draws, rows that straddle the draw chunks, unbounded genes (no
-    clipping pass) and other bit generators (the NumPy draws): children and generator state equal
-    ask_reference's generation after generation."""
+    """Odd numbers of selection draws, unbounded genes (no clipping pass) and other bit generators:
+    children and generator state equal ask_reference's generation after generation."""
     config = GAConfig(population=population, elite=elite, weighting="inverse", alpha_per=alpha_per)
     state = random_state(config, n_genes, seed=n_genes, sigma=0.2)
     if bounded:  # tighter than the initial genes: many children are clipped
@@ -635,6 +635,7 @@ def test_compiled_ask_matches_the_reference_over_generations(population, elite, 
 
 def test_tell_compiled_rows_equal_the_numpy_scatter():
     from genfuzzy import genetic
+    from genfuzzy._jit import genetic as kernels
 
     if not genetic.HAVE_NUMBA:
         pytest.skip("numba disabled")
@@ -645,7 +646,7 @@ def test_tell_compiled_rows_equal_the_numpy_scatter():
     children[0, 0] = np.float64(np.nan) * -1.0  # NaN bits are copied as they are
     children_cost = np.array([np.nan, 1.0, 2.0, np.inf, 0.0, -0.0, 3.0])
     replaced = np.argsort(cost, kind="stable")[5:]
-    g, c = genetic._replace_rows(genes, cost, children, children_cost, replaced)
+    g, c = kernels.replace_rows(genes, cost, children, children_cost, replaced)
     g_ref, c_ref = genes.copy(), cost.copy()
     g_ref[replaced] = children
     c_ref[replaced] = children_cost

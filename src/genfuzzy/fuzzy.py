@@ -46,7 +46,7 @@ from typing import Any
 
 import numpy as np
 
-from . import _kernels
+from ._jit import fuzzy as _kernels
 
 __all__ = [
     "FORMAT_VERSION",

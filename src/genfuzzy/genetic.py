@@ -31,10 +31,8 @@ from typing import Any
 
 import numpy as np
 
-from ._kernels import HAVE_NUMBA  # one switch for every compiled path (GENFUZZY_DISABLE_JIT)
-
-if HAVE_NUMBA:
-    import numba
+from ._jit import HAVE_NUMBA
+from ._jit import genetic as _kernels
 
 __all__ = [
     "GAConfig",
@@ -467,15 +465,18 @@ def intermediate_crossover(
     -------
     ndarray, shape (n, G)
     """
-    n, n_genes = p1.shape
-    shape = {"gene": (n, n_genes), "child": (n, 1), "generation": (1, 1)}.get(per)
-    if shape is None:
+    if per not in ALPHA_PER:
         raise ValueError(f"alpha_per must be one of {', '.join(map(repr, ALPHA_PER))}; got {per!r}")
-    alpha = rng.uniform(alpha_low, alpha_high, size=shape)
+    alpha = rng.uniform(alpha_low, alpha_high, size=_alpha_shape(per, *p1.shape))
     child = np.subtract(p2, p1)  # p1 + alpha (p2 - p1), one temporary instead of three
     child *= alpha
     child += p1
     return child
+
+
+def _alpha_shape(per: str, n: int, n_genes: int) -> tuple[int, int]:
+    """Shape of the crossover's alpha draws for n children of n_genes genes."""
+    return {"gene": (n, n_genes), "child": (n, 1), "generation": (1, 1)}[per]
 
 
 def mutate(
@@ -520,16 +521,28 @@ def mutate(
     return _mutate_into(np.array(children, dtype=np.float64), sigma, rate, per, noise, rng)
 
 
-def _mutate_into(out: np.ndarray, sigma, rate, per, noise, rng) -> np.ndarray:
-    n, n_genes = out.shape
+def _mutation_draws(n: int, n_genes: int, rate: float, per: str, noise, rng) -> tuple[np.ndarray, np.ndarray]:
+    """The mutated positions of n children of n_genes genes and their unit noise.
+
+    ``per == "child"``: the mutated rows (h,) and noise (h, n_genes); otherwise the mutated flat
+    positions (h,) in increasing order and noise (h,). One mask or gap draw, then one noise draw.
+    """
     if per == "child":
         rows = np.flatnonzero(rng.random(n) < rate)
-        out[rows] += noise((rows.size, n_genes)) * sigma
-        return out
+        return rows, noise((rows.size, n_genes))
     p = rate if per == "gene" else rate / np.sqrt(n_genes)
     flat = _bernoulli_positions(n * n_genes, p, rng)
-    rows, cols = np.divmod(flat, n_genes)
-    out[rows, cols] += noise(rows.size) * sigma[cols]
+    return flat, noise(flat.size)
+
+
+def _mutate_into(out: np.ndarray, sigma, rate, per, noise, rng) -> np.ndarray:
+    n, n_genes = out.shape
+    hits, steps = _mutation_draws(n, n_genes, rate, per, noise, rng)
+    if per == "child":
+        out[hits] += steps * sigma
+        return out
+    rows, cols = np.divmod(hits, n_genes)
+    out[rows, cols] += steps * sigma[cols]
     return out
 
 
@@ -573,101 +586,10 @@ def _select_fast(cost: np.ndarray, n: int, config: GAConfig, rng: np.random.Gene
     if config.selection != "roulette":
         return tournament_select(cost, n, config.tournament_size, rng)
     cost = np.asarray(cost, dtype=np.float64)
-    weight, negative = _weights_jit(cost, WEIGHTINGS.index(config.weighting))
+    weight, negative = _kernels.weights(cost, WEIGHTINGS.index(config.weighting))
     if negative:  # the error of cost_to_weight
         cost_to_weight(cost, config.weighting)
-    return _roulette_jit(weight, rng.random(n))
-
-
-if HAVE_NUMBA:
-
-    @numba.njit(cache=True)
-    def _weights_jit(cost, method):
-        """:func:`cost_to_weight` (method: index in WEIGHTINGS) and whether a finite cost is < 0."""
-        P = cost.shape[0]
-        weight = np.zeros(P)
-        finite = np.isfinite(cost)
-        F = 0
-        for p in range(P):
-            F += finite[p]
-        if F == 0:
-            return np.ones(P), False
-        c = np.empty(F)
-        k = 0
-        for p in range(P):
-            if finite[p]:
-                c[k] = cost[p]
-                k += 1
-        if method == 2:  # rank, ties share their average rank (as np.unique's groups)
-            srt = np.sort(c)
-            for p in range(P):
-                if finite[p]:
-                    first = np.searchsorted(srt, cost[p], side="left")
-                    count = np.searchsorted(srt, cost[p], side="right") - first
-                    weight[p] = F - (first + 0.5 * (count - 1))
-            return weight, False
-        if c.min() < 0:
-            return weight, True
-        if method == 0:  # inverse
-            for p in range(P):
-                if finite[p]:
-                    weight[p] = 1.0 / (1.0 + cost[p])
-            return weight, False
-        ref = np.inf  # inverse_relative: the smallest positive finite cost
-        for k in range(F):
-            if c[k] > 0 and c[k] < ref:
-                ref = c[k]
-        for p in range(P):
-            if finite[p]:
-                weight[p] = 1.0 if ref == np.inf else 1.0 / (1.0 + cost[p] / ref)
-        return weight, False
-
-    @numba.njit(cache=True)
-    def _roulette_jit(weight, u):
-        """:func:`roulette_select` of valid weights on the draws ``u``: searchsorted, right side."""
-        cum = np.cumsum(weight)
-        total = cum[-1]
-        last = 0
-        for p in range(weight.shape[0]):
-            if weight[p] != 0.0:
-                last = p
-        idx = np.searchsorted(cum, u * total, side="right")
-        for i in range(idx.shape[0]):
-            if idx[i] > last:
-                idx[i] = last
-        return idx
-
-
-if HAVE_NUMBA:
-
-    @numba.njit(cache=True)
-    def _mutate_clip_jit(out, sigma, hits, steps, per_child, lower, upper):
-        """:func:`_breed_jit` after the crossover, in place: mutation steps, then clipping."""
-        n, G = out.shape
-        if per_child:
-            for h in range(hits.shape[0]):
-                o = out[hits[h]]
-                for j in range(G):
-                    o[j] += steps[h, j] * sigma[j]
-        else:
-            for h in range(hits.shape[0]):
-                i = hits[h] // G
-                j = hits[h] - i * G
-                out[i, j] += steps[h, 0] * sigma[j]
-        bounded = False
-        for j in range(G):
-            bounded |= lower[j] != -np.inf or upper[j] != np.inf
-        if not bounded:  # clipping into (-inf, inf) keeps every value, NaN included
-            return
-        for i in range(n):
-            o = out[i]
-            for j in range(G):
-                x = o[j]
-                if x < lower[j]:
-                    x = lower[j]
-                if x > upper[j]:
-                    x = upper[j]
-                o[j] = x
+    return _kernels.roulette(weight, rng.random(n))
 
 
 def ask(state: GAState, config: GAConfig, rng: np.random.Generator) -> np.ndarray:
@@ -679,27 +601,22 @@ def ask(state: GAState, config: GAConfig, rng: np.random.Generator) -> np.ndarra
     and clipping into ``[lower, upper]``.
 
     With numba the crossover, mutation and clipping run as one compiled pass over the children
-    (:func:`_breed_jit`); it draws the same random numbers in the same order and computes the
-    same floating-point operations as the NumPy operators (:func:`ask_reference`), so both give
-    the same children bit for bit.
+    (:func:`genfuzzy._jit.genetic.breed`); it draws the same random numbers in the same order and
+    computes the same floating-point operations as the NumPy operators (:func:`ask_reference`), so
+    both give the same children bit for bit.
     """
     if not HAVE_NUMBA:
         return ask_reference(state, config, rng)
     n = config.children
     n_genes = state.genes.shape[1]
-    shape = {"gene": (n, n_genes), "child": (n, 1), "generation": (1, 1)}[config.alpha_per]
     parents = _select_fast(state.cost, 2 * n, config, rng)
     # rng.uniform(low, high) is low + (high - low) * rng.random(): the same draws, the same values.
-    u = rng.random(shape)
+    u = rng.random(_alpha_shape(config.alpha_per, n, n_genes))
     noise = _noise(config.mutation_distribution, rng)
-    if config.mutation_per == "child":
-        hits = np.flatnonzero(rng.random(n) < config.mutation_rate)
-        steps = noise((hits.size, n_genes))
-    else:
-        p = config.mutation_rate if config.mutation_per == "gene" else config.mutation_rate / np.sqrt(n_genes)
-        hits = _bernoulli_positions(n * n_genes, p, rng)
-        steps = noise(hits.size)[:, None]
-    return _breed_jit(
+    hits, steps = _mutation_draws(n, n_genes, config.mutation_rate, config.mutation_per, noise, rng)
+    if config.mutation_per != "child":
+        steps = steps[:, None]
+    return _kernels.breed(
         state.genes,
         np.asarray(parents, dtype=np.int64),
         u,
@@ -733,69 +650,9 @@ def ask_reference(state: GAState, config: GAConfig, rng: np.random.Generator) ->
     return np.minimum(children, state.upper, out=children)
 
 
-if HAVE_NUMBA:
-
-    @numba.njit(cache=True)
-    def _breed_jit(genes, parents, u, low, span, sigma, hits, steps, per_child, lower, upper):
-        """Crossover ``p1 + alpha (p2 - p1)`` (as ``(p2 - p1) alpha + p1``), mutation, clipping.
-
-        ``u`` (n, G), (n, 1) or (1, 1) uniform draws, alpha = low + span u; ``hits`` are the
-        mutated flat positions (or rows, ``per_child``) with their noise ``steps`` (hits, 1) (or
-        (hits, G)), added as ``steps * sigma``. Clipping keeps NaN, like np.maximum/np.minimum.
-        """
-        n = parents.shape[0] // 2
-        G = genes.shape[1]
-        per_gene = u.shape[1] > 1
-        per_row = u.shape[0] > 1
-        out = np.empty((n, G))
-        for i in range(n):
-            g1 = genes[parents[i]]
-            g2 = genes[parents[n + i]]
-            ui = u[i if per_row else 0]
-            o = out[i]
-            if per_gene:
-                for j in range(G):
-                    o[j] = (g2[j] - g1[j]) * (low + span * ui[j]) + g1[j]
-            else:
-                a = low + span * ui[0]
-                for j in range(G):
-                    o[j] = (g2[j] - g1[j]) * a + g1[j]
-        _mutate_clip_jit(out, sigma, hits, steps, per_child, lower, upper)
-        return out
-
-
 def _order(cost: np.ndarray) -> np.ndarray:
     # Ascending cost; numpy sorts NaN after inf, so failed evaluations are replaced first.
     return np.argsort(cost, kind="stable")
-
-
-if HAVE_NUMBA:
-
-    @numba.njit(cache=True)
-    def _replace_rows(genes, cost, children, children_cost, replaced):
-        """Copies of genes (P, G) and cost (P,) with row ``replaced[j]`` taken from child j."""
-        P, G = genes.shape
-        source = np.empty(P, np.int64)
-        for r in range(P):
-            source[r] = -1
-        for j in range(replaced.shape[0]):
-            source[replaced[j]] = j
-        out = np.empty((P, G))
-        out_cost = np.empty(P)
-        for r in range(P):  # explicit loops: slice assignment tripled the compile time
-            j = source[r]
-            o = out[r]
-            if j < 0:
-                g = genes[r]
-                for k in range(G):
-                    o[k] = g[k]
-                out_cost[r] = cost[r]
-            else:
-                g = children[j]
-                for k in range(G):
-                    o[k] = g[k]
-                out_cost[r] = children_cost[j]
-        return out, out_cost
 
 
 def tell(state: GAState, children: np.ndarray, children_cost: np.ndarray, config: GAConfig) -> GAState:
@@ -827,8 +684,8 @@ def tell(state: GAState, children: np.ndarray, children_cost: np.ndarray, config
             f"state has {state.genes.shape[0]} chromosomes but config.population = {config.population}"
         )
     replaced = _order(state.cost)[config.elite :]
-    if HAVE_NUMBA:  # one pass writing each row once (the copy, then the scatter, write 1.8x as much)
-        genes, cost = _replace_rows(state.genes, state.cost, children, children_cost, replaced)
+    if HAVE_NUMBA:  # one pass writing each row once (a copy, then a scatter, writes more)
+        genes, cost = _kernels.replace_rows(state.genes, state.cost, children, children_cost, replaced)
     else:
         genes = state.genes.copy()
         cost = state.cost.copy()

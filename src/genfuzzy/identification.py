@@ -28,7 +28,7 @@ from dataclasses import dataclass, field, fields, replace
 import numpy as np
 
 from . import fuzzy
-from ._hybrid import fit_linear, fit_outputs
+from .consequents import fit_linear, fit_outputs
 from .genetic import GAConfig, GAState, ask, init_state, reevaluate, tell
 from .tsk import LinearFuzzySystem, decode_linear, encode_linear, evaluate_linear, n_genes_linear
 

@@ -26,11 +26,12 @@ from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import NamedTuple
 
-import numba
 import numpy as np
 import scipy.linalg
 import scipy.signal
 from numpy.typing import ArrayLike
+
+from ._jit.plant import rk4_scalar
 
 __all__ = [
     "DEFAULT_SUBSTEPS",
@@ -288,7 +289,7 @@ def _check_substeps(substeps: int) -> int:
 
 
 def _rk4(theta, omega, current, voltage, h: float, substeps: int, c: _Coefficients):
-    """Classical RK4 on components; ``_rk4_scalar`` repeats these operations in the same order."""
+    """Classical RK4 on components; ``_jit.plant.rk4_scalar`` repeats these operations in order."""
     half = 0.5 * h
     sixth = h / 6.0
     for _ in range(substeps):
@@ -486,33 +487,6 @@ def sampling_zeros(params: ArmParams, dt: float, theta0: float = 0.0) -> np.ndar
 # Stateful arm for sample-by-sample loops
 
 
-@numba.njit(cache=True)
-def _rk4_scalar(theta, omega, current, voltage, h, substeps, kt, friction, mgd, jt, ra, ke, la):
-    """Scalar copy of ``_rk4`` (same operations, same order), compiled; checked against it in tests."""
-    half = 0.5 * h
-    sixth = h / 6.0
-    for _ in range(substeps):
-        a1 = omega
-        b1 = (kt * current - friction * omega - mgd * math.sin(theta)) / jt
-        c1 = (voltage - ra * current - ke * omega) / la
-        t2, w2, i2 = theta + half * a1, omega + half * b1, current + half * c1
-        a2 = w2
-        b2 = (kt * i2 - friction * w2 - mgd * math.sin(t2)) / jt
-        c2 = (voltage - ra * i2 - ke * w2) / la
-        t3, w3, i3 = theta + half * a2, omega + half * b2, current + half * c2
-        a3 = w3
-        b3 = (kt * i3 - friction * w3 - mgd * math.sin(t3)) / jt
-        c3 = (voltage - ra * i3 - ke * w3) / la
-        t4, w4, i4 = theta + h * a3, omega + h * b3, current + h * c3
-        a4 = w4
-        b4 = (kt * i4 - friction * w4 - mgd * math.sin(t4)) / jt
-        c4 = (voltage - ra * i4 - ke * w4) / la
-        theta = theta + sixth * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-        omega = omega + sixth * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
-        current = current + sixth * (c1 + 2.0 * c2 + 2.0 * c3 + c4)
-    return theta, omega, current
-
-
 class PlantDivergenceError(RuntimeError):
     """The arm's state became non-finite or left ``|theta| <= angle_bound``.
 
@@ -537,11 +511,9 @@ class SingleLinkArm:
     """The arm as a stateful object for sample-by-sample loops.
 
     Each :meth:`step` holds one voltage for ``dt`` and returns the angle sampled at the end. The
-    integration is the same RK4 as :func:`step`, run by a ``numba.njit(cache=True)`` scalar kernel
-    chosen after measuring (best of 5, 2-core machine, 20 substeps): about 1.5 us per ``arm.step``
-    call (1.3 us in the kernel, mostly call overhead), against 16 us for the same kernel as
-    pure-``math`` Python and 170 us for the vectorized NumPy :func:`step` on one state. Its results are
-    bit-identical to :func:`step` on this machine (tested to 1e-14).
+    integration is the same RK4 as :func:`step`, run on scalars by the compiled kernel
+    :func:`genfuzzy._jit.plant.rk4_scalar` (plain Python when the JIT is off), which avoids NumPy's
+    per-call overhead on a single state; it agrees with :func:`step` to rounding.
 
     Parameters
     ----------
@@ -683,7 +655,7 @@ class SingleLinkArm:
         saturated = limit is not None and abs(voltage) > limit
         if saturated:
             voltage = math.copysign(limit, voltage)
-        theta, omega, current = _rk4_scalar(
+        theta, omega, current = rk4_scalar(
             self._theta, self._omega, self._current, voltage, self._h, self._substeps, *self._coefficients
         )
         if not (math.isfinite(theta) and math.isfinite(omega) and math.isfinite(current)):

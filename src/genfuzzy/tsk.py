@@ -14,8 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._hybrid import HAVE_NUMBA, normalized_firing
-from ._kernels import nearest_rule
+from ._jit import HAVE_NUMBA
+from ._jit.fuzzy import nearest_rule
+from .consequents import normalized_firing
 from .fuzzy import FuzzySystem, decode, encode, n_genes
 
 if HAVE_NUMBA:

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._hybrid import normalized_firing
+from .consequents import normalized_firing
 from .fuzzy import FuzzySystem
 
 __all__ = ["RuleSnapshot", "RuleRecorder", "input_units", "rule_movement"]

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from genfuzzy._hybrid import (
-    HAVE_NUMBA,
+from genfuzzy._jit import HAVE_NUMBA
+from genfuzzy.consequents import (
     fit_linear,
     fit_linear_reference,
     fit_outputs,

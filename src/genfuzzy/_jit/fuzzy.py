@@ -1,112 +1,51 @@
-"""Compiled kernels for the fuzzy system of :mod:`genfuzzy.fuzzy` (paper Section IV, eqs. 5-8).
+"""Compiled kernels of :mod:`genfuzzy.fuzzy` (paper Section IV, eqs. 5-8), with their NumPy path.
 
-Everything here evaluates a population of P fuzzy systems (R rules over n inputs) on N samples:
-triangular membership ``mu = max(0, 1 - |x - c| * h)`` with ``h = 2 / w``, firing = product over
-the inputs in input order, center-average output ``sum_L y_L fire_L / sum_L fire_L`` summed in rule
-order, and the nearest-rule fallback where no rule fires (see :mod:`genfuzzy.fuzzy`). The kernels do
-the floating-point operations of the plain reference (:func:`genfuzzy.fuzzy.evaluate_population_reference`)
-in the same order and without contraction or reassociation (``fastmath=False``), so they agree with
-it bit for bit on the outputs; only the final mean of the squared errors may differ in the last ulp
-from ``np.mean`` (sequential sum here, pairwise in NumPy).
+A population of P zero-order systems (R rules over n inputs) on N samples: triangular membership
+``mu = max(0, 1 - |x - c| * h)`` with ``h = 2 / w``, firing = product over the inputs in input
+order, center-average output ``sum_L y_L fire_L / sum_L fire_L`` summed in rule order, and the
+nearest-rule fallback where no rule fires. The kernels do the floating-point operations of the
+plain reference (:func:`genfuzzy.fuzzy.evaluate_population_reference`) in the same order, without
+contraction or reassociation, so their outputs equal it bit for bit; only the mean of the squared
+errors may differ in the last ulp from ``np.mean`` (a sequential sum here, pairwise in NumPy).
 
-How the fast kernel avoids work
--------------------------------
-Most rules do not fire for most samples once the widths are trained. The samples are ordered once
-per call (shared by all P chromosomes) into a k-d tree whose leaves are blocks of ``BLOCK`` samples
-with a tight bounding box in every input. For each chromosome and block, a test vectorized over the
-rules drops every rule whose support misses the block's box in some input: the test evaluates the
-membership at the box corner nearest the center with the same floating-point expression as the
-kernel, and the computed membership is monotone in x, so a dropped rule has exactly zero firing for
-every sample in the block. For each surviving (block, rule) pair the firing is computed branch-free
-over the block's samples in one loop over all inputs (4 or 6, smaller counts padded with identity
-inputs, ``h = 0`` so ``mu = 1`` exactly; more inputs go three at a time through a buffer), which
-the compiler vectorizes. The nearest-rule fallback only runs for the samples that no rule fired.
-
-Measured variants (ms per call, median of 60-300 calls, best of several interleaved rounds; one
-core of the shared 2-core Xeon this was written on; cost of P = 40 children, R = 60, n = 6,
-N = 400 on the peers' data, ``bench_peers.make_data`` and ``make_population``):
-
-=================================================================  ======  ======
-variant                                                             wide    narrow
-=================================================================  ======  ======
-plain NumPy broadcasting, the peers' ``mse_population``             93      94
-NumPy fallback here (loop over rules, broadcast over (P, N))        18      23
-naive fused loop: p, sample, rule, input, early exit                5.9     5.3
-rules outer, samples inner (transposed x), early exit               4.5     3.5
-samples sorted by x0, binary-searched range per rule, early exit    5.3     3.2
-  same, branch-free passes over the range (vectorized)              1.29    1.5
-dense branch-free, one pass per input (vectorized)                  1.29    2.2
-dense, all six inputs in one pass (n = 6 hard-coded)                1.03    1.8
-k-d blocks of 16, box test, one pass per input                      1.15    0.56
-k-d blocks of 16, box test, three inputs per pass                   0.92    0.50
-k-d blocks of 40, box test, all inputs in one pass, max(t, 0)       0.81    0.46
-  same with the sign-bit test (n = 4: 0.66 and 0.32)                0.77    0.44
-  same, explicit 8-lane (512-bit) step ``_fire_lanes`` (kept)       0.65
-=================================================================  ======  ======
-
-"wide" is the peers' population (widths U(0.6, 1.4) on inputs in [0, 1]: 46 % of the (rule,
-sample) pairs fire), "narrow" the same centers with trained-like widths U(0.1, 0.3) (4 % fire, 6 %
-of the samples fire no rule and take the nearest-rule fallback). The early-exit loops lose to
-branch-free vector code because the firing pattern is unpredictable. The dense floor of this exact
-arithmetic (no fused multiply-add) is about 1 ms with 256-bit vectors; the blocks get under it by
-skipping the (block, rule) pairs that cannot fire (wide: 65 % of the pair-samples are computed,
-46 % fire). Tried and not kept: two rules per loop, per-rule parameters interleaved, box tests and
-the fallback search fused over the inputs (within noise); blocks of 24-48 samples (within 3 %
-of 40, also with 8 lanes: 32 and 48 within noise of 40). The loop vectorizer stops at 256-bit
-vectors on this CPU (LLVM's prefer-256-bit tuning of AVX-512 CPUs), so the 4- and 6-input loops
-are written as one ``<8 x double>`` step in LLVM IR (:func:`_fire_lanes`): the same IEEE operations,
-no fast-math flags, bit for bit the scalar loop (0.65 ms in the table is on the population of the
-bench's 15th GA generation from the peers' start, where the row above measured 0.80 side by side;
-36 vector operations per 8 samples and rule, bound by the two 512-bit ports). Without AVX-512
-LLVM splits the step into two 256-bit (or four 128-bit) halves: the same results.
-Fused multiply-add (``1 - |x - c| h`` as one rounding) measured 7 % faster at 256 bits but gives up
-the bit-for-bit agreement with the reference; not used.
-``cost_jit_parallel`` spreads the chromosomes over numba's threads (about 2x on two idle cores,
-much slower when the cores are busy).
+How the fast kernel avoids work: once trained, most rules do not fire for most samples. The
+samples are ordered once per call into a k-d tree whose leaves are blocks of ``BLOCK`` samples with
+a tight box in every input. Per chromosome and block a test vectorized over the rules drops every
+rule whose support misses the box in some input (the test evaluates the membership at the box
+corner nearest the center with the kernel's own expression, and the computed membership is
+monotone in x, so a dropped rule fires exactly 0 on the whole block). For each surviving (block,
+rule) pair the firing is computed branch-free over the block's samples, all inputs in one loop
+(4 or 6, fewer padded with identity inputs ``h = 0``; more go three at a time through a buffer),
+as one explicit 8-lane vector step (:func:`_fire_lanes`, the same IEEE operations as the scalar
+loop). The nearest-rule fallback runs only for the samples no rule fired.
 """
 
 from __future__ import annotations
 
-import os
 import struct
 
 import numpy as np
 
+from . import HAVE_NUMBA, njit, prange
+
 __all__ = [
     "HAVE_NUMBA",
     "BLOCK",
-    "cost_numpy",
-    "evaluate_numpy",
+    "LANES",
+    "block_layout",
     "cost_jit",
     "cost_jit_cached",
-    "block_layout",
     "cost_jit_parallel",
+    "cost_numpy",
+    "empty_aligned",
     "evaluate_jit",
+    "evaluate_linear_jit",
+    "evaluate_numpy",
+    "nearest_rule",
 ]
 
-try:  # pragma: no cover - exercised by the import itself
-    if os.environ.get("GENFUZZY_DISABLE_JIT") == "1":
-        raise ImportError
-    import numba
-
-    HAVE_NUMBA = True
-except ImportError:  # pragma: no cover
-    numba = None
-    HAVE_NUMBA = False
-
-#: Samples per k-d leaf: small blocks prune more (block, rule) pairs, large ones pay less overhead
-#: per pair (16: 0.89 ms, 24: 0.82, 32: 0.83, 40: 0.81, 48: 0.82, 64: 0.86 on the wide case below).
+#: Samples per k-d leaf: small blocks prune more (block, rule) pairs, large ones pay less per pair.
 BLOCK = 40
-
-
-def _njit(*args, **kwargs):
-    """``numba.njit(cache=True, fastmath=False)``, or the plain function when numba is off."""
-    if HAVE_NUMBA:
-        return numba.njit(*args, cache=True, fastmath=False, **kwargs)
-    return lambda f: f
-
-
-_prange = numba.prange if HAVE_NUMBA else range
 
 
 def _sign_bits_python(x):
@@ -153,8 +92,9 @@ if HAVE_NUMBA:
         ``v = 0`` where the OR of the sign bits of the t_i is set, then ``nv += y_rule * v`` and
         ``dv += v``. xs: tuple of m 1-D C-contiguous input rows, cs, hs: tuples of m floats, nv, dv:
         1-D C-contiguous. The same IEEE operations as the scalar loop (no fast-math flags, so no
-        contraction), written as <LANES x double> because numba's loop vectorizer stops at 256-bit
-        vectors on this CPU (LLVM's prefer-256-bit tuning) while 512-bit registers are legal.
+        contraction), written as <LANES x double> because LLVM's loop vectorizer stops at 256-bit
+        vectors on AVX-512 CPUs (its prefer-256-bit tuning); without AVX-512 LLVM splits the step
+        into narrower halves with the same results.
         """
         m = len(xs)
         if not (isinstance(xs, _nb_types.BaseTuple) and isinstance(cs, _nb_types.BaseTuple)):
@@ -250,7 +190,7 @@ def cost_numpy(c, w, y, x, t):
 # ----------------------------------------------------------------------------------------------
 
 
-@_njit
+@njit
 def _select(key, idx, kth):
     """Quickselect: permute key and idx (m,) alike so that key[:kth] <= key[kth] <= key[kth + 1:]."""
     lo = 0
@@ -278,17 +218,16 @@ def _select(key, idx, kth):
             return
 
 
-@_njit
-def _empty_aligned(size):
-    """``np.empty(size)`` starting on a 64-byte boundary: each 8-lane load of the block kernels then
-    reads one cache line (numba's allocations are only 32-byte aligned; a split line made the whole
-    cost call 10-15 % slower, depending on where the arrays happened to land)."""
+@njit
+def empty_aligned(size):
+    """``np.empty(size)`` starting on a 64-byte boundary, so that each 8-lane load reads one cache
+    line (numba's own allocations are only 32-byte aligned, and a load split over two lines is slow)."""
     buf = np.empty(size + 8)
     off = ((64 - buf.ctypes.data % 64) % 64) // 8
     return buf[off : off + size]
 
 
-@_njit
+@njit
 def _block_layout(x, block, n_pad):
     """Order the samples into k-d leaves of exactly ``block`` samples.
 
@@ -341,7 +280,7 @@ def _block_layout(x, block, n_pad):
     rank = np.empty(N, np.int64)
     for k in range(npad - 1, -1, -1):
         rank[order[k]] = k
-    xb = _empty_aligned(nb * n_pad * block).reshape((nb, n_pad, block))
+    xb = empty_aligned(nb * n_pad * block).reshape((nb, n_pad, block))
     xb[:] = 0.0
     lo = np.empty((n, nb))
     hi = np.empty((n, nb))
@@ -359,18 +298,18 @@ def _block_layout(x, block, n_pad):
     return rank, xb, lo, hi
 
 
-@_njit
+@njit
 def _block_size(N):
     """BLOCK, or N rounded up to a multiple of LANES when smaller (one block, little padding)."""
     return min(BLOCK, LANES * ((N + LANES - 1) // LANES))
 
 
-@_njit(inline="always")
+@njit(inline="always")
 def _mu(x, c, h):
     return max(1.0 - abs(x - c) * h, 0.0)
 
 
-@_njit
+@njit
 def _input_padding(n):
     """Inputs the block kernels see: 4 (n <= 4), 6 (n = 5, 6), else a multiple of 3."""
     if n <= 4:
@@ -380,7 +319,7 @@ def _input_padding(n):
     return 3 * ((n + 2) // 3)
 
 
-@_njit
+@njit
 def _compact(g, active):
     """Indices L with g_L < 1 into ``active``, ascending; returns their number."""
     n_active = 0
@@ -390,7 +329,7 @@ def _compact(g, active):
     return n_active
 
 
-@_njit
+@njit
 def _active_rules(b, lo, hi, cT, hT, g, active):
     """Rules that may fire in block b, ascending; the others fire exactly 0 on the whole block.
 
@@ -415,18 +354,17 @@ def _active_rules(b, lo, hi, cT, hT, g, active):
 # The block kernels: for each block, the active rules in ascending order, and for each of them
 # one branch-free loop over the block's samples computing the firing (product over the inputs in
 # input order) and adding it to num and den. Each loop is written out with its inputs as scalars
-# and rows: helper functions taking array views, or the mode as an argument, ran 2-10 times slower
+# and rows: helper functions taking array views, or the mode as an argument, are much slower
 # (reference counting of the views and lost vectorization).
 #
 # For 4 and 6 inputs the clamp max(t, 0) of every membership t = 1 - |x - c| h is replaced by one
 # test of the OR of the sign bits of all t: the product of the raw t equals the reference's
 # product of max(t, 0) bit for bit when every t > 0 (or one is +0 and the rest positive: both
 # give +0), and is replaced by 0 whenever some t < 0, whatever the raw product (even inf or NaN).
-# The OR runs on the integer/logic ports, which saves one floating-point operation per membership
-# (about 5 % on the whole call).
+# The OR runs on the integer/logic ports, which saves one floating-point operation per membership.
 
 
-@_njit
+@njit
 def _blocks4(y, xb, lo, hi, num, den, cT, hT, g, active, f):
     nb, _, block = xb.shape
     for b in range(nb):
@@ -445,7 +383,7 @@ def _blocks4(y, xb, lo, hi, num, den, cT, hT, g, active, f):
                 _fire_lanes(xs, k, nv, dv, yL, cs, hs)
 
 
-@_njit
+@njit
 def _blocks6(y, xb, lo, hi, num, den, cT, hT, g, active, f):
     nb, _, block = xb.shape
     for b in range(nb):
@@ -464,7 +402,7 @@ def _blocks6(y, xb, lo, hi, num, den, cT, hT, g, active, f):
                 _fire_lanes(xs, k, nv, dv, yL, cs, hs)
 
 
-@_njit
+@njit
 def _blocks_chain(y, xb, lo, hi, num, den, cT, hT, g, active, f):
     """Any n (padded to a multiple of 3, at least 9): three inputs per pass through ``f``."""
     nb, n_pad, block = xb.shape
@@ -498,7 +436,7 @@ def _blocks_chain(y, xb, lo, hi, num, den, cT, hT, g, active, f):
                 dv[k] += v
 
 
-@_njit
+@njit
 def _fire_sums(c, w, y, xb, lo, hi, num, den, cT, hT, g, active, f):
     """Sums ``num = sum_L y_L fire_L`` and ``den = sum_L fire_L`` of one system, blocked order.
 
@@ -522,7 +460,7 @@ def _fire_sums(c, w, y, xb, lo, hi, num, den, cT, hT, g, active, f):
         _blocks_chain(y, xb, lo, hi, num, den, cT, hT, g, active, f)
 
 
-@_njit(inline="always")
+@njit(inline="always")
 def _argmin_first(dist):
     """Index of the smallest entry, the first one on ties."""
     # the minimum is exact in any order: four partial minima break the dependency chain
@@ -545,7 +483,7 @@ def _argmin_first(dist):
     return 0
 
 
-@_njit
+@njit
 def nearest_rule(x, c, inv):
     """Rule with the smallest ``max_i |x_i - c_Li| * inv_Li`` (first on ties): the no-firing fallback.
 
@@ -566,7 +504,7 @@ def nearest_rule(x, c, inv):
     return best
 
 
-@_njit(inline="always")
+@njit(inline="always")
 def _nearest(cT, hT, x, s, dist):
     """Rule with the smallest ``max_i |x_si - c_iL| * h_iL`` (first on ties); dist (R,) is work."""
     n = x.shape[1]
@@ -581,12 +519,12 @@ def _nearest(cT, hT, x, s, dist):
     return _argmin_first(dist)
 
 
-@_njit
+@njit
 def _work(R, n_pad, nb, block):
     """Per-chromosome work arrays: num, den, cT, hT, g, active, f, dist."""
     return (
-        _empty_aligned(nb * block),
-        _empty_aligned(nb * block),
+        empty_aligned(nb * block),
+        empty_aligned(nb * block),
         np.empty((n_pad, R)),
         np.empty((n_pad, R)),
         np.empty(R),
@@ -596,7 +534,7 @@ def _work(R, n_pad, nb, block):
     )
 
 
-@_njit
+@njit
 def _cost_one(c, w, y, x, t, rank, xb, lo, hi, work):
     num, den, cT, hT, g, active, f, dist = work
     _fire_sums(c, w, y, xb, lo, hi, num, den, cT, hT, g, active, f)
@@ -615,14 +553,14 @@ def _cost_one(c, w, y, x, t, rank, xb, lo, hi, work):
     return acc / N, unfired
 
 
-@_njit
+@njit
 def cost_jit(c, w, y, x, t):
     """Mean squared error (P,) and unfired count (P,); c, w (P, R, n), y (P, R), x (N, n), t (N,)."""
     rank, xb, lo, hi = _block_layout(x, _block_size(x.shape[0]), _input_padding(c.shape[2]))
     return _cost_layout(c, w, y, x, t, rank, xb, lo, hi)
 
 
-@_njit
+@njit
 def _cost_layout(c, w, y, x, t, rank, xb, lo, hi):
     """:func:`cost_jit` on a given sample layout (from :func:`block_layout`)."""
     P, R, n = c.shape
@@ -662,20 +600,20 @@ def cost_jit_cached(c, w, y, x, t):
     return _cost_layout(c, w, y, x, t, *block_layout(x))
 
 
-@_njit(parallel=True)
+@njit(parallel=True)
 def cost_jit_parallel(c, w, y, x, t):
     """:func:`cost_jit` with the chromosomes spread over threads (same results, bit for bit)."""
     P, R, n = c.shape
     rank, xb, lo, hi = _block_layout(x, _block_size(x.shape[0]), _input_padding(n))
     cost = np.empty(P)
     unfired = np.empty(P, np.int64)
-    for p in _prange(P):
+    for p in prange(P):
         work = _work(R, xb.shape[1], xb.shape[0], xb.shape[2])
         cost[p], unfired[p] = _cost_one(c[p], w[p], y[p], x, t, rank, xb, lo, hi, work)
     return cost, unfired
 
 
-@_njit
+@njit
 def evaluate_jit(c, w, y, x):
     """Outputs (P, N) and unfired mask (P, N); c, w (P, R, n), y (P, R), x (N, n)."""
     P, R, n = c.shape
@@ -693,4 +631,39 @@ def evaluate_jit(c, w, y, x):
             else:
                 out[p, s] = y[p, _nearest(cT, hT, x, s, dist)]
                 unfired[p, s] = True
+    return out, unfired
+
+
+@njit
+def evaluate_linear_jit(c, w, y, a, x):
+    """Outputs (P, N) and unfired mask (P, N) of P first-order systems: rule L outputs
+    ``y_L + a_L . (x - c_L)``; c, w, a (P, R, n), y (P, R), x (N, n). Firing and nearest-rule
+    fallback as above; equal to :func:`genfuzzy.tsk.evaluate_linear_reference` to rounding."""
+    P, R, n = c.shape
+    N = x.shape[0]
+    out = np.empty((P, N))
+    unfired = np.zeros((P, N), dtype=np.bool_)
+    fire = np.empty(R)
+    for p in range(P):
+        for s in range(N):
+            total = 0.0
+            for r in range(R):
+                f = 1.0
+                for i in range(n):
+                    f *= max(1.0 - abs(x[s, i] - c[p, r, i]) * (2.0 / w[p, r, i]), 0.0)
+                fire[r] = f
+                total += f
+            if total == 0.0:
+                unfired[p, s] = True
+                fire[:] = 0.0
+                fire[nearest_rule(x[s], c[p], 2.0 / w[p])] = 1.0
+                total = 1.0
+            acc = 0.0
+            for r in range(R):
+                if fire[r] != 0.0:
+                    v = y[p, r]
+                    for i in range(n):
+                        v += a[p, r, i] * (x[s, i] - c[p, r, i])
+                    acc += (fire[r] / total) * v
+            out[p, s] = acc
     return out, unfired

@@ -1,0 +1,552 @@
+"""Compiled kernels of :mod:`genfuzzy.consequents`: the ridge least squares of the hybrid mode.
+
+Zero-order outputs (:func:`fit_outputs_jit`): each sample's nonzero normalized firings are stored
+and the Gram matrix is accumulated from them only (cost N k^2 for k rules firing, not N R^2).
+
+First-order consequents (:func:`fit_linear_jit`). With z_s = [1, x_s - xbar] (inputs centered on
+their mean) and e_L = [0, c_L - xbar], rule L's features are phi_L(s) (z_s - e_L), so the Gram
+block of rules (L, M) is T_L S_LM T_M' with T_L = I - e_L [1, 0, ..., 0] and
+
+    S_LM = sum_s w_s phi_L(s) phi_M(s) z_s z_s'   ((n + 1) x (n + 1), symmetric).
+
+S needs only the R (R + 1) / 2 products phi_L phi_M against the (n + 1)(n + 2) / 2 monomials
+w_s z_sa z_sb, which are the same for every chromosome: one small BLAS product per chromosome,
+its operands in cache, instead of the dense K x K Gram of K = R (n + 1) features and no (P, N, K)
+feature array. The assembly, the Cholesky factorization (right-looking, panels of four rows) and
+the triangular solves run on blocks of chromosomes with the chromosome as the innermost,
+vectorized index, which small K x K systems otherwise waste on loop overhead. A chromosome whose
+factorization meets a pivot that is not positive (a Gram matrix singular to rounding) is solved
+again by LU with partial pivoting. The cost's prediction is z . (sum_L phi_L theta'_L) with
+theta'_L the consequent in z coordinates, not the expanded quadratic form, so small costs keep
+their relative accuracy; centering on xbar keeps the cancellation in T_L S T_M' small. The
+results agree with the dense references of :mod:`genfuzzy.consequents` to rounding.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import HAVE_NUMBA, njit
+from .fuzzy import empty_aligned, nearest_rule
+
+__all__ = ["LANES", "fit_linear_jit", "fit_outputs_jit"]
+
+if HAVE_NUMBA:
+    from numba import uint64 as _U  # unsigned offsets: no wraparound test on the index, loops vectorize
+else:  # pragma: no cover
+    _U = int
+
+#: Most chromosomes factorized together (the vectorized index of the batched Cholesky): the
+#: population is cut into equal blocks of at most LANES, rounded up to a multiple of 4
+#: (50 -> 2 x 28, 40 -> 2 x 20, 10 -> 1 x 12). The blocking does not change a result: every lane
+#: runs the same operations.
+LANES = 28
+
+
+@njit
+def _fit_one(c, w, prior, X, t, lam, idx, val, cnt, gram, rhs):
+    R, n = c.shape
+    N = X.shape[0]
+    inv = np.empty((R, n))
+    for r in range(R):
+        for i in range(n):
+            inv[r, i] = 2.0 / w[r, i]
+    unfired = 0
+    for s in range(N):
+        k = 0
+        total = 0.0
+        for r in range(R):
+            f = 1.0
+            for i in range(n):
+                m = 1.0 - abs(X[s, i] - c[r, i]) * inv[r, i]
+                if m <= 0.0:
+                    f = 0.0
+                    break
+                f *= m
+            if f > 0.0:
+                idx[s, k] = r
+                val[s, k] = f
+                k += 1
+                total += f
+        if k == 0:
+            unfired += 1
+            best = nearest_rule(X[s], c, inv)
+            idx[s, 0] = best
+            val[s, 0] = 1.0
+            k = 1
+        else:
+            for j in range(k):
+                val[s, j] /= total
+        cnt[s] = k
+    for a in range(R):
+        rhs[a] = lam * prior[a]
+        for b in range(R):
+            gram[a, b] = 0.0
+        gram[a, a] = lam
+    for s in range(N):
+        k = cnt[s]
+        ts = t[s]
+        for j in range(k):
+            a = idx[s, j]
+            va = val[s, j]
+            rhs[a] += va * ts
+            for q in range(k):
+                gram[a, idx[s, q]] += va * val[s, q]
+    y = np.linalg.solve(gram, rhs)
+    sse = 0.0
+    for s in range(N):
+        pred = 0.0
+        for j in range(cnt[s]):
+            pred += val[s, j] * y[idx[s, j]]
+        e = pred - t[s]
+        sse += e * e
+    return y, sse / N, unfired
+
+
+@njit
+def fit_outputs_jit(C, W, Y0, X, t, lam):
+    """Ridge output centers (P, R), cost (P,) and unfired count (P,) of every chromosome; lam
+    is the ridge weight (see :func:`genfuzzy.consequents.fit_outputs`)."""
+    P, R, n = C.shape
+    N = X.shape[0]
+    idx = np.empty((N, R), dtype=np.int64)
+    val = np.empty((N, R))
+    cnt = np.empty(N, dtype=np.int64)
+    gram = np.empty((R, R))
+    rhs = np.empty(R)
+    Y = np.empty((P, R))
+    cost = np.empty(P)
+    unf = np.empty(P, dtype=np.int64)
+    for p in range(P):
+        y, cst, u = _fit_one(C[p], W[p], Y0[p], X, t, lam, idx, val, cnt, gram, rhs)
+        Y[p] = y
+        cost[p] = cst
+        unf[p] = u
+    return Y, cost, unf
+
+
+@njit(fastmath={"contract"})
+def _firing_lanes(C, W, XT, XP, p0, pb, phi, tot):
+    """phi[q] (R, N): normalized firing of chromosome p0 + q (q < pb); returns unfired counts.
+
+    ``XP`` is ``XT`` (n, N) padded with zero rows to a multiple of four inputs; the padded
+    inputs get c = 0, h = 0, so their membership is exactly 1. Four inputs per pass over the
+    samples (the product in input order, as the reference), the firing sum in the same pass.
+    ``1 - |x - c| h`` as one fused multiply-add (fastmath "contract" only; no reassociation),
+    faster, with memberships within one rounding of the reference's.
+    """
+    _, R, n = C.shape
+    N = XT.shape[1]
+    n4 = XP.shape[0]
+    unf = np.zeros(pb, dtype=np.int64)
+    cs = np.zeros(n4)
+    hs = np.zeros(n4)
+    for q in range(pb):
+        p = p0 + q
+        for s in range(N):
+            tot[s] = 0.0
+        for r in range(R):
+            for i in range(n):
+                cs[i] = C[p, r, i]
+                hs[i] = 2.0 / W[p, r, i]
+            c0, c1, c2, c3 = cs[0], cs[1], cs[2], cs[3]
+            h0, h1, h2, h3 = hs[0], hs[1], hs[2], hs[3]
+            x0, x1, x2, x3 = XP[0], XP[1], XP[2], XP[3]
+            f = phi[q, r]
+            if n4 == 4:
+                for s in range(N):
+                    v = (
+                        (max(1.0 - abs(x0[s] - c0) * h0, 0.0) * max(1.0 - abs(x1[s] - c1) * h1, 0.0))
+                        * max(1.0 - abs(x2[s] - c2) * h2, 0.0)
+                    ) * max(1.0 - abs(x3[s] - c3) * h3, 0.0)
+                    f[s] = v
+                    tot[s] += v
+            else:
+                for s in range(N):
+                    f[s] = (
+                        (max(1.0 - abs(x0[s] - c0) * h0, 0.0) * max(1.0 - abs(x1[s] - c1) * h1, 0.0))
+                        * max(1.0 - abs(x2[s] - c2) * h2, 0.0)
+                    ) * max(1.0 - abs(x3[s] - c3) * h3, 0.0)
+                for i0 in range(4, n4, 4):
+                    c0, c1, c2, c3 = cs[i0], cs[i0 + 1], cs[i0 + 2], cs[i0 + 3]
+                    h0, h1, h2, h3 = hs[i0], hs[i0 + 1], hs[i0 + 2], hs[i0 + 3]
+                    x0, x1, x2, x3 = XP[i0], XP[i0 + 1], XP[i0 + 2], XP[i0 + 3]
+                    for s in range(N):
+                        f[s] = (
+                            (
+                                (f[s] * max(1.0 - abs(x0[s] - c0) * h0, 0.0))
+                                * max(1.0 - abs(x1[s] - c1) * h1, 0.0)
+                            )
+                            * max(1.0 - abs(x2[s] - c2) * h2, 0.0)
+                        ) * max(1.0 - abs(x3[s] - c3) * h3, 0.0)
+                for s in range(N):
+                    tot[s] += f[s]
+        for s in range(N):
+            if tot[s] == 0.0:  # no rule fires: all the weight on the nearest rule
+                unf[q] += 1
+                phi[q, nearest_rule(XT[:, s], C[p], 2.0 / W[p]), s] = 1.0
+            tot[s] = 1.0 / tot[s] if tot[s] != 0.0 else 1.0
+        for r in range(R):
+            f = phi[q, r]
+            for s in range(N):
+                f[s] *= tot[s]
+    return unf
+
+
+@njit(error_model="numpy")
+def _assemble(Sb, Rb, E, qidx, Pb, lam, G, rhs):
+    """Gram matrices (upper triangle) and right-hand sides of all lanes, lane innermost.
+
+    Flat views with unsigned offsets, as in :func:`_cholesky_solve_lanes`.
+    """
+    R = _U(E.shape[0])
+    m = _U(E.shape[1])
+    L = _U(E.shape[2])
+    nq = _U(Sb.shape[1])
+    K = R * m
+    sb = Sb.reshape(Sb.size)
+    rb = Rb.reshape(Rb.size)
+    e = E.reshape(E.size)
+    pb = Pb.reshape(Pb.size)
+    g = G.reshape(G.size)
+    r = rhs.reshape(rhs.size)
+    k = _U(0)
+    for a in range(R):
+        for b in range(a, R):
+            ok = k * nq * L
+            for u in range(m):
+                o_u0 = ok + _U(qidx[u, 0]) * L
+                o_eu = (a * m + u) * L
+                row = a * m + u
+                for v in range(u if a == b else _U(0), m):
+                    o_uv = ok + _U(qidx[u, v]) * L
+                    o_0v = ok + _U(qidx[0, v]) * L
+                    o_ev = (b * m + v) * L
+                    o_g = (row * K + b * m + v) * L
+                    for q in range(L):
+                        eu = e[o_eu + q]
+                        ev = e[o_ev + q]
+                        g[o_g + q] = (
+                            sb[o_uv + q] - sb[o_u0 + q] * ev - eu * sb[o_0v + q] + sb[ok + q] * eu * ev
+                        )
+            k += _U(1)
+        o_a0 = a * m * L
+        for u in range(m):
+            o = (a * m + u) * L
+            for q in range(L):
+                r[o + q] = rb[o + q] - e[o + q] * rb[o_a0 + q] + lam[u] * pb[o + q]
+    for j in range(K):
+        o = (j * K + j) * L
+        lj = lam[j % m]
+        for q in range(L):
+            g[o + q] += lj
+
+
+@njit(error_model="numpy")
+def _cholesky_solve_lanes(G, rhs, bad):
+    """Solve G x = rhs in every lane by Cholesky G = U'U (upper, in place); x overwrites rhs.
+
+    ``G`` (K, K, L) and ``rhs`` (K, L) are walked as flat vectors with unsigned
+    offsets (no negative-index wraparound, so the lane loops vectorize). Right-looking, in
+    panels of four rows: a panel is factorized on its own, then the trailing matrix gets the
+    four rank-one updates in one pass. ``bad[q]`` is set where a pivot is not positive (or
+    not finite); that lane's result is then meaningless and the caller solves it again.
+    """
+    K = _U(G.shape[0])
+    L = _U(G.shape[2])
+    g = G.reshape(G.size)
+    r = rhs.reshape(rhs.size)
+    B = _U(4)
+    inv = np.empty(L)
+    panel = np.zeros((B, K * L))  # rows jb..jb+3 of U, zero where past K
+    a = np.empty((B, L))
+    for q in range(L):
+        bad[q] = False
+    for jb in range(_U(0), K, B):
+        je = min(jb + B, K)
+        for j in range(jb, je):
+            dj = (j * K + j) * L
+            for q in range(L):
+                d = g[dj + q]
+                ok = d > 0.0 and d < np.inf
+                bad[q] |= not ok
+                inv[q] = 1.0 / np.sqrt(d if ok else 1.0)
+                g[dj + q] = inv[q]  # the diagonal holds 1 / U[j, j]
+            pj = panel[j - jb]
+            for v in range(j + _U(1), K):
+                o = (j * K + v) * L
+                for q in range(L):
+                    x = g[o + q] * inv[q]
+                    g[o + q] = x
+                    pj[v * L + q] = x
+            for i in range(j + _U(1), je):
+                ui = i * L
+                for v in range(i, K):
+                    o = (i * K + v) * L
+                    uv = v * L
+                    for q in range(L):
+                        g[o + q] -= pj[ui + q] * pj[uv + q]
+        for k in range(je - jb, B):
+            for v in range(K * L):
+                panel[k, v] = 0.0
+        p0 = panel[0]
+        p1 = panel[1]
+        p2 = panel[2]
+        p3 = panel[3]
+        for i in range(je, K):
+            ui = i * L
+            for q in range(L):
+                a[0, q] = p0[ui + q]
+                a[1, q] = p1[ui + q]
+                a[2, q] = p2[ui + q]
+                a[3, q] = p3[ui + q]
+            a0 = a[0]
+            a1 = a[1]
+            a2 = a[2]
+            a3 = a[3]
+            for v in range(i, K):
+                o = (i * K + v) * L
+                uv = v * L
+                for q in range(L):
+                    g[o + q] -= ((a0[q] * p0[uv + q] + a1[q] * p1[uv + q]) + a2[q] * p2[uv + q]) + a3[q] * p3[
+                        uv + q
+                    ]
+    for j in range(K):  # U' y = rhs
+        dj = (j * K + j) * L
+        oj = j * L
+        for q in range(L):
+            r[oj + q] *= g[dj + q]
+        for v in range(j + _U(1), K):
+            o = (j * K + v) * L
+            ov = v * L
+            for q in range(L):
+                r[ov + q] -= r[oj + q] * g[o + q]
+    for jj in range(K):  # U x = y
+        j = K - _U(1) - jj
+        oj = j * L
+        for v in range(j + _U(1), K):
+            o = (j * K + v) * L
+            ov = v * L
+            for q in range(L):
+                r[oj + q] -= g[o + q] * r[ov + q]
+        dj = (j * K + j) * L
+        for q in range(L):
+            r[oj + q] *= g[dj + q]
+
+
+@njit
+def _lu_lane(Sb, Rb, E, qidx, Pb, q, lam):
+    """Lane q's system solved by LU with partial pivoting (the rare fallback of the Cholesky
+    path; plain loops, which compile in a fraction of the time of numba's LAPACK bindings).
+    NaN where the system is not finite or exactly singular."""
+    R, m, L = E.shape
+    npairs, nq, _ = Sb.shape
+    K = R * m
+    one = np.zeros((npairs, nq, L))
+    one_r = np.zeros((R, m, L))
+    one_e = np.zeros((R, m, L))
+    one_p = np.zeros((K, L))
+    for k in range(npairs):
+        for j in range(nq):
+            one[k, j, 0] = Sb[k, j, q]
+    for a in range(R):
+        for u in range(m):
+            one_r[a, u, 0] = Rb[a, u, q]
+            one_e[a, u, 0] = E[a, u, q]
+    for k in range(K):
+        one_p[k, 0] = Pb[k, q]
+    G = np.empty((K, K, L))
+    rhs = np.empty((K, L))
+    _assemble(one, one_r, one_e, qidx, one_p, lam, G, rhs)
+    A = np.empty((K, K))
+    b = np.empty(K)
+    x = np.empty(K)
+    finite = True
+    for i in range(K):
+        b[i] = rhs[i, 0]
+        finite &= np.isfinite(b[i])
+        for j in range(i, K):
+            A[i, j] = G[i, j, 0]
+            A[j, i] = G[i, j, 0]
+            finite &= np.isfinite(G[i, j, 0])
+    for j in range(K):
+        piv = j
+        for i in range(j + 1, K):
+            if abs(A[i, j]) > abs(A[piv, j]):
+                piv = i
+        if not finite or A[piv, j] == 0.0:
+            for v in range(K):
+                x[v] = np.nan
+            return x
+        if piv != j:
+            for v in range(K):
+                tmp = A[j, v]
+                A[j, v] = A[piv, v]
+                A[piv, v] = tmp
+            tmp = b[j]
+            b[j] = b[piv]
+            b[piv] = tmp
+        for i in range(j + 1, K):
+            f = A[i, j] / A[j, j]
+            for v in range(j + 1, K):
+                A[i, v] -= f * A[j, v]
+            b[i] -= f * b[j]
+    for j in range(K - 1, -1, -1):
+        acc = b[j]
+        for v in range(j + 1, K):
+            acc -= A[j, v] * x[v]
+        x[j] = acc / A[j, j]
+    return x
+
+
+@njit
+def fit_linear_jit(C, W, X, t, wts, y0, a0, ridge, slope_ridge):
+    """:func:`genfuzzy.consequents.fit_linear` with row weights wts (N,): (outputs, slopes, cost, unfired)."""
+    P, R, n = C.shape
+    N = X.shape[0]
+    m = n + 1
+    K = R * m
+    npairs = R * (R + 1) // 2
+    # Shared by all chromosomes: centered inputs z = [1, x - xbar], the weighted monomials
+    # w z_u z_v (u <= v, columns padded to a multiple of 8 for BLAS) and w t z.
+    neff = 0.0
+    for s in range(N):
+        neff += wts[s]
+    XT = np.empty((n, N))
+    xbar = np.zeros(n)
+    for s in range(N):
+        for i in range(n):
+            XT[i, s] = X[s, i]
+            xbar[i] += X[s, i]
+    for i in range(n):
+        xbar[i] /= N
+    Z = np.empty((N, m))
+    for s in range(N):
+        Z[s, 0] = 1.0
+        for i in range(n):
+            Z[s, 1 + i] = X[s, i] - xbar[i]
+    nq0 = m * (m + 1) // 2
+    nq = -(-nq0 // 8) * 8
+    qidx = np.empty((m, m), dtype=np.int64)
+    j = 0
+    for u in range(m):
+        for v in range(u, m):
+            qidx[u, v] = j
+            qidx[v, u] = j
+            j += 1
+    Q = empty_aligned(N * nq).reshape((N, nq))
+    Q.fill(0.0)
+    ZT = np.empty((N, m))
+    for s in range(N):
+        for u in range(m):
+            for v in range(u, m):
+                Q[s, qidx[u, v]] = Z[s, u] * Z[s, v] * wts[s]
+            ZT[s, u] = Z[s, u] * (wts[s] * t[s])
+    # the ridge of each of a rule's m unknowns: its output center, then its n slopes
+    lam = np.empty(m)
+    lam[0] = ridge * neff / K + 1e-12
+    for u in range(1, m):
+        lam[u] = ridge * neff / K * slope_ridge + 1e-12
+    theta = np.empty((P, K))
+    cost = np.empty(P)
+    unf = np.empty(P, dtype=np.int64)
+    n_blocks = -(-P // LANES)
+    L = -(-P // n_blocks)
+    L = -(-L // 4) * 4  # whole 256-bit vectors; the padding lanes solve lam I x = 0
+    L = max(1, min(L, 4_000_000 // (K * K)))  # G below 32 MB however many unknowns
+    # 64-byte aligned work arrays (N * 8 bytes per row keeps every row aligned when N is a
+    # multiple of 8): numba's own allocations are 32-byte aligned, and a vector load split
+    # over two cache lines is slow.
+    phi = empty_aligned(L * R * N).reshape((L, R, N))
+    tot = empty_aligned(N)
+    A = empty_aligned(npairs * N).reshape((npairs, N))
+    Sq = empty_aligned(L * npairs * nq).reshape(
+        (L, npairs, nq)
+    )  # pair-monomial sums, chromosome-major (BLAS output)
+    Sb = np.zeros((npairs, nq, L))  # the same, lane-innermost; lanes past the last stay 0: G = lam I
+    Rb = np.zeros((R, m, L))
+    E = np.zeros((R, m, L))
+    Pb = np.zeros((K, L))
+    G = np.empty((K, K, L))
+    rhs = np.empty((K, L))
+    bad = np.empty(L, dtype=np.bool_)
+    pred = empty_aligned(N)
+    Tp = np.empty((m, R))
+    XP = empty_aligned(-(-n // 4) * 4 * N).reshape((-(-n // 4) * 4, N))  # inputs padded to 4
+    XP.fill(0.0)
+    for i in range(n):
+        for s in range(N):
+            XP[i, s] = XT[i, s]
+    ZcT = empty_aligned(n * N).reshape((n, N))  # x - xbar, input-major
+    for i in range(n):
+        for s in range(N):
+            ZcT[i, s] = Z[s, 1 + i]
+    for p0 in range(0, P, L):
+        pb = min(L, P - p0)
+        if pb < L:
+            Sb.fill(0.0)
+            Rb.fill(0.0)
+            E.fill(0.0)
+            Pb.fill(0.0)
+        for q in range(pb):
+            # firing, pair products and both products one chromosome at a time, so the
+            # firing (32 kB) is still in L1 when the pair products read it
+            unf[p0 + q] = _firing_lanes(C, W, XT, XP, p0 + q, 1, phi[q : q + 1], tot)[0]
+            k = 0
+            for a in range(R):
+                for b in range(a, R):
+                    for s in range(N):
+                        A[k, s] = phi[q, a, s] * phi[q, b, s]
+                    k += 1
+            np.dot(A, Q, Sq[q])  # (npairs, nq): BLAS
+            Rr = np.dot(phi[q], ZT)  # (R, m)
+            for a in range(R):
+                for u in range(m):
+                    Rb[a, u, q] = Rr[a, u]
+                for i in range(n):
+                    E[a, 1 + i, q] = C[p0 + q, a, i] - xbar[i]
+            for a in range(R):
+                Pb[a * m, q] = y0[p0 + q, a]
+                for i in range(n):
+                    Pb[a * m + 1 + i, q] = a0[p0 + q, a, i]
+        for k in range(npairs):  # lane-innermost copy, after the lanes: not one cache line per value
+            for j in range(nq):
+                for q in range(pb):
+                    Sb[k, j, q] = Sq[q, k, j]
+        _assemble(Sb, Rb, E, qidx, Pb, lam, G, rhs)
+        _cholesky_solve_lanes(G, rhs, bad)
+        for q in range(pb):
+            p = p0 + q
+            if bad[q]:
+                theta[p] = _lu_lane(Sb, Rb, E, qidx, Pb, q, lam)
+            else:
+                for j in range(K):
+                    theta[p, j] = rhs[j, q]
+            # prediction sum_L phi_L (y_L + a_L . (x - c_L)) = z . (sum_L phi_L theta'_L), with
+            # theta'_L = (y_L - a_L . (c_L - xbar), a_L): one small BLAS product per chromosome
+            for a in range(R):
+                y = theta[p, a * m]
+                for i in range(n):
+                    y -= theta[p, a * m + 1 + i] * E[a, 1 + i, q]
+                Tp[0, a] = y
+                for i in range(n):
+                    Tp[1 + i, a] = theta[p, a * m + 1 + i]
+            H = np.dot(Tp, phi[q])  # (m, N)
+            for s in range(N):
+                pred[s] = H[0, s]
+            for i in range(n):
+                for s in range(N):
+                    pred[s] += H[1 + i, s] * ZcT[i, s]
+            sse = 0.0
+            for s in range(N):
+                e = pred[s] - t[s]
+                sse += wts[s] * (e * e)
+            cost[p] = sse / neff
+    y_out = np.empty((P, R))
+    a_out = np.empty((P, R, n))
+    for p in range(P):
+        for a in range(R):
+            y_out[p, a] = theta[p, a * m]
+            for i in range(n):
+                a_out[p, a, i] = theta[p, a * m + 1 + i]
+    return y_out, a_out, cost, unf
