@@ -8,7 +8,9 @@ Measurements (``--measure``, any of):
 * ``online``: a default ``run_online`` (``LoopConfig(duration=...)``, seed 0): median ms per
   sample (gaps between the per-sample callbacks), the mean over the loop, the ms per sample spent
   in the GA's ``ask`` (timed inside the same run, so its share of a sample is robust to load), and
-  a digest of the run's voltages and angles: equal digests show both trees computed the same run.
+  a digest of the run's voltages and angles: equal digests show both trees computed the same run;
+* ``ask``: one ``genetic.ask`` of the default identifier's GA on its chromosome length (the
+  online loop's GA step without the cost), median of 20 batches of 200 calls.
 
 Each round runs every measurement once per tree, trees alternating; the summary is the median
 over the rounds. On a shared machine only such interleaved comparisons mean something.
@@ -77,10 +79,38 @@ print(json.dumps({"ms": 1e3 * statistics.median(gaps),
                   "digest": digest, "load": os.getloadavg()[0]}))
 """
 
+ASK = r"""
+import json, os, statistics, sys, time
+sys.path.insert(0, sys.argv[1])
+import numpy as np
+import genfuzzy
+assert genfuzzy.__file__.startswith(sys.argv[1]), genfuzzy.__file__
+from genfuzzy import genetic
+from genfuzzy.identification import IdentifierConfig
+cfg = IdentifierConfig()
+G = cfg.n_genes  # the default identifier's chromosome
+rng = np.random.default_rng(1)
+genes = rng.uniform(0.0, 1.0, (cfg.ga.population, G))
+state = genetic.init_state(genes, rng.exponential(1.0, cfg.ga.population), cfg.ga, sigma=0.02, lower=0.0, upper=1.0)
+ga_rng = np.random.default_rng(2)
+for _ in range(200):
+    genetic.ask(state, cfg.ga, ga_rng)
+ts = []
+for _ in range(20):
+    t0 = time.perf_counter()
+    for _ in range(200):
+        children = genetic.ask(state, cfg.ga, ga_rng)
+    ts.append((time.perf_counter() - t0) / 200)
+print(json.dumps({"ms": 1e3 * statistics.median(ts), "parts": {"genes": G}, "digest": repr(float(children.sum())),
+                  "load": os.getloadavg()[0]}))
+"""
+
 
 def child(name: str, src: str, args) -> list[str]:
     if name == "generation":
         return [sys.executable, "-c", GENERATION, src, str(HERE / "bench.py"), str(args.peers)]
+    if name == "ask":
+        return [sys.executable, "-c", ASK, src]
     return [sys.executable, "-c", ONLINE, src, str(args.duration)]
 
 
@@ -92,7 +122,7 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--measure",
         nargs="+",
-        choices=("generation", "online"),
+        choices=("generation", "online", "ask"),
         default=["generation"],
         help="what to time (default: generation)",
     )

@@ -40,8 +40,11 @@ def compute():
     out["evaluate_linear"] = tsk.evaluate_linear(c, w, y, a, x)
     out["fit_outputs"] = np.concatenate([v.ravel() for v in consequents.fit_outputs(c, w, y, x, t, 1e-3)])
     out["fit_linear"] = np.concatenate([v.ravel() for v in consequents.fit_linear(c, w, y, a, x, t, 1e-3)])
-    # the Python twin of the block kernel (with numba off) on a small case, beside the dispatch
+    # the kernels themselves (their Python twins with numba off), beside the dispatch
     out["cost_kernel"] = jit.fuzzy.cost_jit(c, w, y, x, t)[0]
+    out["evaluate_linear_kernel"] = jit.fuzzy.evaluate_linear_jit(c, w, y, a, x)[0]
+    fitted = jit.consequents.fit_linear_jit(c, w, x, t, np.ones(N), y, a, 1e-3, 1.0)
+    out["fit_linear_kernel"] = np.concatenate([v.ravel() for v in fitted])
     config = genetic.GAConfig(population=8, elite=2)
     genes = rng.uniform(-0.8, 0.8, (8, 5))
     state = genetic.init_state(genes, np.sum(genes**2, axis=1), config, sigma=0.1, lower=-0.9, upper=0.9)
@@ -101,6 +104,24 @@ def test_disable_jit_reaches_every_kernel_user_with_the_same_numbers():
     for name, value in compiled["numbers"].items():
         np.testing.assert_allclose(python["numbers"][name], value, rtol=1e-10, atol=1e-12, err_msg=name)
     assert python["numbers"]["genetic"] == compiled["numbers"]["genetic"]  # bit for bit
+
+
+@pytest.mark.skipif(not jit.HAVE_NUMBA, reason="numba disabled")
+def test_first_order_kernel_equals_the_reference():
+    from genfuzzy import tsk
+
+    rng = np.random.default_rng(8)
+    P, R, n, N = 4, 9, 3, 70
+    c = rng.uniform(0.0, 1.0, (P, R, n))
+    w = rng.uniform(0.1, 0.6, (P, R, n))  # narrow: some samples fire no rule
+    y = rng.normal(0.0, 2.0, (P, R))
+    a = rng.normal(0.0, 1.0, (P, R, n))
+    x = rng.uniform(-0.2, 1.2, (N, n))
+    out, unfired = jit.fuzzy.evaluate_linear_jit(c, w, y, a, x)
+    ref, ref_unfired = tsk.evaluate_linear_reference(c, w, y, a, x, return_unfired=True)
+    assert ref_unfired.any()
+    np.testing.assert_allclose(out, ref, rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(unfired, ref_unfired)
 
 
 def test_njit_without_numba_returns_the_function(monkeypatch):
