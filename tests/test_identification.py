@@ -283,7 +283,7 @@ def test_best_output_equals_the_best_systems_evaluation(consequent):
 
 def test_slope_ridge_reaches_the_least_squares(monkeypatch):
     """``identifier.slope_ridge`` from a scenario file is the factor evaluate_genes hands to the
-    least squares (whose result against a dense oracle is tested in test_hybrid)."""
+    least squares (whose result against a dense oracle is tested in test_consequents)."""
     from dataclasses import replace
 
     import genfuzzy.identification as ident_mod

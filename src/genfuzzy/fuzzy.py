@@ -63,11 +63,7 @@ from typing import Any
 
 import numpy as np
 
-from . import _kernels
-from ._kernels import nearest_rule
-
-if _kernels.HAVE_NUMBA:
-    import numba
+from ._jit import fuzzy as _kernels
 
 __all__ = [
     "FORMAT_TAG",
@@ -388,7 +384,7 @@ def evaluate_linear(centers, widths, outputs, slopes, inputs, *, return_unfired:
     x = np.ascontiguousarray(inputs, dtype=np.float64)
     if not _kernels.HAVE_NUMBA:
         return evaluate_linear_reference(c, w, y, a, x, return_unfired=return_unfired)
-    out, unfired = _evaluate_linear_jit(c, w, y, a, x)
+    out, unfired = _kernels.evaluate_linear_jit(c, w, y, a, x)
     return (out, unfired) if return_unfired else out
 
 
@@ -402,41 +398,6 @@ def evaluate_linear_reference(centers, widths, outputs, slopes, inputs, *, retur
     rule_out = y[:, None, :] + np.einsum("prj,psrj->psr", a, x[None, :, None, :] - c[:, None, :, :])
     out = np.einsum("psr,psr->ps", phi, rule_out)
     return (out, unfired) if return_unfired else out
-
-
-if _kernels.HAVE_NUMBA:
-
-    @numba.njit(cache=True)
-    def _evaluate_linear_jit(c, w, y, a, x):
-        """Outputs (P, N) and unfired mask (P, N): firing, nearest-rule fallback, rule outputs."""
-        P, R, n = c.shape
-        N = x.shape[0]
-        out = np.empty((P, N))
-        unfired = np.zeros((P, N), dtype=np.bool_)
-        fire = np.empty(R)
-        for p in range(P):
-            for s in range(N):
-                total = 0.0
-                for r in range(R):
-                    f = 1.0
-                    for i in range(n):
-                        f *= max(1.0 - abs(x[s, i] - c[p, r, i]) * (2.0 / w[p, r, i]), 0.0)
-                    fire[r] = f
-                    total += f
-                if total == 0.0:
-                    unfired[p, s] = True
-                    fire[:] = 0.0
-                    fire[nearest_rule(x[s], c[p], 2.0 / w[p])] = 1.0
-                    total = 1.0
-                acc = 0.0
-                for r in range(R):
-                    if fire[r] != 0.0:
-                        v = y[p, r]
-                        for i in range(n):
-                            v += a[p, r, i] * (x[s, i] - c[p, r, i])
-                        acc += (fire[r] / total) * v
-                out[p, s] = acc
-        return out, unfired
 
 
 # ----------------------------------------------------------------------------------------------
