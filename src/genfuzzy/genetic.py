@@ -25,6 +25,7 @@ exists, are replaced first, and never become the best individual while a finite 
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -77,8 +78,27 @@ def _check_int(name: str, value: object) -> None:
 def _check_real(name: str, value: object) -> None:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise ValueError(f"{name} must be a real number; got {value!r}")
-    if not np.isfinite(value):
-        raise ValueError(f"{name} must be finite; got {value!r}")
+    try:
+        finite = math.isfinite(value)
+    except OverflowError:  # an integer beyond float range
+        finite = False
+    if not finite:
+        raise ValueError(f"{name} must be finite; got {value!r:.40}")
+
+
+#: The largest value of each bounded GA setting (beyond them memory or steps run away).
+LIMITS = {"population": 10000, "tournament_size": 10000, "alpha": 10.0, "mutation_scale": 1000.0}
+
+
+def _check_limits(config) -> None:
+    for name in ("population", "tournament_size", "mutation_scale"):
+        if getattr(config, name) > LIMITS[name]:
+            raise ValueError(f"{name} must be <= {LIMITS[name]}; got {getattr(config, name)}")
+    for name in ("alpha_low", "alpha_high"):
+        if abs(getattr(config, name)) > LIMITS["alpha"]:
+            raise ValueError(
+                f"{name} must be in [-{LIMITS['alpha']:g}, {LIMITS['alpha']:g}]; got {getattr(config, name)}"
+            )
 
 
 @dataclass(frozen=True)
@@ -163,6 +183,7 @@ class GAConfig:
         if self.mutation_scale < 0.0:
             raise ValueError(f"mutation_scale must be >= 0; got {self.mutation_scale}")
         _check_choice("mutation_distribution", self.mutation_distribution, MUTATION_DISTRIBUTIONS)
+        _check_limits(self)
 
     @property
     def children(self) -> int:

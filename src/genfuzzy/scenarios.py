@@ -15,6 +15,7 @@ from pathlib import Path
 
 from .control import CatchConfig
 from .detect import DetectConfig
+from .genetic import LIMITS as GA_LIMITS
 from .genetic import GAConfig
 from .identification import DEFAULT_REGRESSOR, ExcitationConfig, IdentifierConfig
 from .loop import PLANT_MAX, Disturbance, LoopConfig
@@ -82,16 +83,6 @@ _TABLES = {
     "faults": FaultConfig,
     "disturbance": None,
 }
-#: The GA's limits a file may set (GAConfig checks the relations between them).
-GA_LIMITS = {  # key: (low, high, integer)
-    "population": (2, 10000, True),
-    "elite": (1, 9999, True),
-    "tournament_size": (1, 10000, True),
-    "alpha_low": (-10.0, 10.0, False),
-    "alpha_high": (-10.0, 10.0, False),
-    "mutation_rate": (0.0, 1.0, False),
-    "mutation_scale": (0.0, 1000.0, False),
-}
 #: Settings removed by the settings audit (docs/design.md): a file may still give the value they
 #: had by default, which changes nothing; any other value is refused, naming the setting.
 REMOVED = {
@@ -154,9 +145,6 @@ def plant_from_mapping(data: dict, key: str = "plant", base: ArmParams | None = 
 
 
 def _ga(ga_data: dict, preset: str) -> GAConfig:
-    for key, (low, high, integer) in GA_LIMITS.items():
-        if key in ga_data:
-            check_number(f"ga.{key}", ga_data[key], low=low, high=high, integer=integer)
     try:
         return GAConfig.from_mapping({"preset": preset, **ga_data})
     except (ValueError, TypeError) as exc:
@@ -164,6 +152,18 @@ def _ga(ga_data: dict, preset: str) -> GAConfig:
         msg = str(exc)
         known = {f.name for f in fields(GAConfig)}
         raise ValueError(f"ga.{msg}" if msg.split(" ", 1)[0] in known else f"ga: {msg}") from None
+
+
+#: The GA settings' ranges as text, for :func:`setting_rows` (GAConfig checks them).
+_GA_RANGES = {
+    "population": f"integer in [2, {GA_LIMITS['population']}]",
+    "elite": "integer in [1, population)",
+    "tournament_size": f"integer in [1, {GA_LIMITS['tournament_size']}]",
+    "alpha_low": f"number in [-{GA_LIMITS['alpha']:g}, alpha_high]",
+    "alpha_high": f"number in [alpha_low, {GA_LIMITS['alpha']:g}]",
+    "mutation_rate": "number in [0, 1]",
+    "mutation_scale": f"number in [0, {GA_LIMITS['mutation_scale']:g}]",
+}
 
 
 def _identifier(ident_data: dict, ga_data: dict, base: IdentifierConfig) -> IdentifierConfig:
@@ -391,7 +391,10 @@ def setting_rows() -> list[dict]:
     )
     rows += _plain_rows(DEFAULT_REGRESSOR, "identifier.", names=_REGRESSOR_KEYS)
     rows += _rows(IdentifierConfig) + [r for r in _rows(LoopConfig) if r["key"].startswith("identifier.")]
-    rows += _plain_rows(GAConfig.default(), "ga.", GA_LIMITS)
+    ga_rows = _plain_rows(GAConfig.default(), "ga.")
+    for row in ga_rows:
+        row["range"] = _GA_RANGES.get(row["key"][3:], "")
+    rows += ga_rows
     rows += _rows(ExcitationConfig, "excitation.")
     for table, names, gains in (
         ("pid", _PID_NAMES, PID_KEYS.values()),
