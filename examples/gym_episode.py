@@ -42,7 +42,7 @@ MAX_VOLTAGE = 50.0  # V, the environment's default
 
 
 def train(generations: int, seed: int, episode_steps: int) -> FuzzySystem:
-    """Offline identification on the default excitation (120 s), as genfuzzy.loop.warm_start does."""
+    """Offline identification on the default excitation (120 s), as genfuzzy.online.warm_start does."""
     config = IdentifierConfig()  # DEFAULT_REGRESSOR: angle and its differences, hybrid least squares
     spec = config.regressor
     excitation_rng, identifier_rng = np.random.default_rng(seed).spawn(2)

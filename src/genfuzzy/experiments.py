@@ -145,7 +145,7 @@ TIMING_KEYS = ("ms_per_sample", "real_time_ratio", "seconds", *SAMPLE_TIME_KEYS)
 
 
 def _sample_time_summary(result: RunResult) -> dict:
-    """Per-sample wall time of the loop (:class:`genfuzzy.loop.SampleTimes`): median, p99, max
+    """Per-sample wall time of the loop (:class:`genfuzzy.results.SampleTimes`): median, p99, max
     (ms) and the samples that took longer than dt."""
     times = result.sample_times
     return dict.fromkeys(SAMPLE_TIME_KEYS) if times is None else times.summary()

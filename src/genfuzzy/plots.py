@@ -341,7 +341,7 @@ def plot_rule_firing(
     """Heat map of the rules' normalized firing (rules x time) for the controller's query.
 
     ``phi`` (M, R) rows of normalized firing at times ``t`` (M,) s. With ``result`` (a
-    :class:`~genfuzzy.loop.RunResult`) a panel above shows the reference and the plant angle;
+    :class:`~genfuzzy.results.RunResult`) a panel above shows the reference and the plant angle;
     ``unfired`` (M,) marks samples where no rule fired (the nearest rule's output was used).
     """
     phi = np.asarray(phi, dtype=float)

@@ -3,7 +3,7 @@
 :func:`genfuzzy.loop.run_online` writes every sample's values (the reference's as it streams it,
 see :class:`genfuzzy.reference.ReferenceStream`) into columns its log sink hands out
 (``sink.start(config)``), and asks the sink for the arrays of its
-:class:`~genfuzzy.loop.RunResult` at the end (``sink.finish(done)``).
+:class:`~genfuzzy.results.RunResult` at the end (``sink.finish(done)``).
 
 * :class:`ArrayLog` (the default) keeps every sample in preallocated arrays: the result holds the
   whole run (about 7.5 MB per simulated hour at dt = 0.05 s).

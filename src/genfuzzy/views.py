@@ -10,7 +10,7 @@ records, for the fuzzy controller,
   a sample, every ``every``-th sample, at most ``max_rows`` rows: when full, every other stored
   row is dropped and ``every`` doubles, so memory stays bounded on runs of any length).
 
-The identifier's cost per sample is already in :class:`~genfuzzy.loop.RunResult` ``best_cost``.
+The identifier's cost per sample is already in :class:`~genfuzzy.results.RunResult` ``best_cost``.
 Pure data; the figures are in :mod:`genfuzzy.plots`.
 
 Normalized firing: ``phi_L = fire_L / sum_M fire_M`` with ``fire_L`` the product of rule L's
