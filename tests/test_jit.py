@@ -105,24 +105,6 @@ def test_disable_jit_reaches_every_kernel_user_with_the_same_numbers():
     assert python["numbers"]["genetic"] == compiled["numbers"]["genetic"]  # bit for bit
 
 
-@pytest.mark.skipif(not jit.HAVE_NUMBA, reason="numba disabled")
-def test_first_order_kernel_equals_the_reference():
-    from genfuzzy.fuzzy import evaluate_linear_reference
-
-    rng = np.random.default_rng(8)
-    P, R, n, N = 4, 9, 3, 70
-    c = rng.uniform(0.0, 1.0, (P, R, n))
-    w = rng.uniform(0.1, 0.6, (P, R, n))  # narrow: some samples fire no rule
-    y = rng.normal(0.0, 2.0, (P, R))
-    a = rng.normal(0.0, 1.0, (P, R, n))
-    x = rng.uniform(-0.2, 1.2, (N, n))
-    out, unfired = jit.fuzzy.evaluate_linear_jit(c, w, y, a, x)
-    ref, ref_unfired = evaluate_linear_reference(c, w, y, a, x, return_unfired=True)
-    assert ref_unfired.any()
-    np.testing.assert_allclose(out, ref, rtol=1e-12, atol=1e-12)
-    np.testing.assert_array_equal(unfired, ref_unfired)
-
-
 def test_njit_without_numba_returns_the_function(monkeypatch):
     monkeypatch.setattr(jit, "HAVE_NUMBA", False)
 

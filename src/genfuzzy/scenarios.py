@@ -28,6 +28,7 @@ from .settings import setting_rows as _rows
 __all__ = [
     "Scenario",
     "load_scenario",
+    "read_scenario_file",
     "scenario_from_mapping",
     "plant_from_mapping",
     "parse_override",
@@ -321,21 +322,25 @@ def apply_overrides(data: dict, overrides) -> dict:
     return data
 
 
-def load_scenario(path, overrides=()) -> Scenario:
-    """Read, override and validate a scenario file; the scenario is named after the file."""
+def read_scenario_file(path) -> dict:
+    """The mapping of a scenario file (TOML), not yet validated; ValueError if unreadable."""
     path = Path(path)
     try:
         raw = path.read_bytes()
     except OSError as exc:
         raise ValueError(f"cannot read scenario file {str(path)!r}: {exc.strerror or exc}") from None
     try:
-        data = tomllib.loads(raw.decode("utf-8"))
+        return tomllib.loads(raw.decode("utf-8"))
     except UnicodeDecodeError:
         raise ValueError(f"scenario file {str(path)!r} is not UTF-8 text (a binary file?)") from None
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"scenario file {str(path)!r} is not valid TOML: {exc}") from None
-    data = apply_overrides(data, overrides)
-    return scenario_from_mapping(data, name=path.stem)
+
+
+def load_scenario(path, overrides=()) -> Scenario:
+    """Read, override and validate a scenario file; the scenario is named after the file."""
+    data = apply_overrides(read_scenario_file(path), overrides)
+    return scenario_from_mapping(data, name=Path(path).stem)
 
 
 def _plain_rows(obj, prefix: str, limits: dict | None = None, names=None) -> list[dict]:

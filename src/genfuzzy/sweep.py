@@ -33,7 +33,6 @@ import platform
 import re
 import signal
 import time
-import tomllib
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, CancelledError, ProcessPoolExecutor
 from concurrent.futures import wait as wait_futures
@@ -45,7 +44,7 @@ from .experiments import run_scenario, write_json
 from .metrics import SUMMARY_KEYS, over_seeds
 from .plots import plot_sweep
 from .report import sweep_markdown
-from .scenarios import Scenario, apply_overrides, parse_override, scenario_from_mapping
+from .scenarios import Scenario, apply_overrides, parse_override, read_scenario_file, scenario_from_mapping
 
 __all__ = [
     "METRICS",
@@ -651,14 +650,4 @@ def write_aggregate(out_dir, agg: dict) -> list[Path]:
 
 def read_experiment(path) -> dict:
     """The scenario mapping of a sweep's experiment file (TOML), not yet validated."""
-    path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise ValueError(f"cannot read scenario file {str(path)!r}: {exc.strerror or exc}") from None
-    try:
-        return tomllib.loads(raw.decode("utf-8"))
-    except UnicodeDecodeError:
-        raise ValueError(f"scenario file {str(path)!r} is not UTF-8 text (a binary file?)") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"scenario file {str(path)!r} is not valid TOML: {exc}") from None
+    return read_scenario_file(path)
