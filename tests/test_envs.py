@@ -274,12 +274,15 @@ class _KeepModel:
 def test_policy_voltage_equals_the_online_loops_controller(tmp_path, lead):
     """Same model, same reference: the policy's action is run_online's own voltage command."""
     from genfuzzy.fuzzy import LinearFuzzySystem, load_system
-    from genfuzzy.identification import IdentifierConfig
-    from genfuzzy.loop import CatchConfig, ExcitationConfig, LoopConfig, run_online
+    from genfuzzy.control import CatchConfig
+    from genfuzzy.identification import ExcitationConfig, IdentifierConfig
+    from genfuzzy.loop import LoopConfig, run_online
+    from genfuzzy.reference import ReferenceConfig
 
     spec = replace(DEFAULT_REGRESSOR, lead=lead)
     config = LoopConfig(
         duration=12.0,
+        reference=ReferenceConfig(period=6.0),  # two periods
         identifier=IdentifierConfig(n_rules=6, regressor=spec),
         generations_per_sample=0,  # frozen identifier: the warm start's model throughout
         warm_generations=4,
