@@ -273,8 +273,8 @@ class _KeepModel:
 @pytest.mark.parametrize("lead", [3, 1])
 def test_policy_voltage_equals_the_online_loops_controller(tmp_path, lead):
     """Same model, same reference: the policy's action is run_online's own voltage command."""
-    from genfuzzy.fuzzy import LinearFuzzySystem, load_system
     from genfuzzy.control import CatchConfig
+    from genfuzzy.fuzzy import LinearFuzzySystem, load_system
     from genfuzzy.identification import ExcitationConfig, IdentifierConfig
     from genfuzzy.loop import LoopConfig, run_online
     from genfuzzy.reference import ReferenceConfig

@@ -258,22 +258,30 @@ def _last_rms(r, samples=400):
     return float(np.sqrt(np.mean(e**2)))
 
 
-def test_catch_stops_the_runaway_arm_after_a_load_drop():
+@pytest.mark.parametrize(
+    ("catch", "identifier", "turns"),
+    [
+        pytest.param({"speed": 0.0}, None, None, id="without-catch"),
+        pytest.param({}, None, 3, id="default"),
+        pytest.param({}, {"slope_ridge": 1.0}, 2, id="stiff-slopes"),
+    ],
+)
+def test_catch_stops_the_runaway_arm_after_a_load_drop(catch, identifier, turns):
     """2 -> 0.5 kg with the default identifier: without the catch the arm spins (turns away from
     the reference); with it the arm stops and tracks again. 90 s: with six lags and lead 3 the
     last 20 s of a 70 s run are still re-learning (0.145 rad; seed 0, measured), those of 90 s
     track (0.017 rad, against 0.33 without the catch). With a slopes' ridge of 1 the arm stops
     within a turn; at the default 0.3 it makes one full turn first (largest error 6.37 rad, 148
     braked samples; seed 0), the cost of slopes that follow the data (design notes)."""
-    off = _default_run({"speed": 0.0}, 0.5, duration=90.0)
-    on = _default_run({}, 0.5, duration=90.0)
-    stiff = _default_run({}, 0.5, duration=90.0, identifier={"slope_ridge": 1.0})
-    assert off.catch_samples == 0 and on.catch_samples > 0 and stiff.catch_samples > 0
-    assert np.max(np.abs(off.theta - off.yr)) > 4 * np.pi
-    assert np.max(np.abs(on.theta - on.yr)) < 3 * np.pi  # within one and a half turns
-    assert np.max(np.abs(stiff.theta - stiff.yr)) < 2 * np.pi
-    assert max(_last_rms(on), _last_rms(stiff)) < 0.05 < _last_rms(off)
-    assert on.status == off.status == stiff.status == "complete"
+    run = _default_run(catch, 0.5, duration=90.0, identifier=identifier)
+    assert run.status == "complete"
+    largest = np.max(np.abs(run.theta - run.yr))
+    if catch.get("speed") == 0.0:
+        assert run.catch_samples == 0
+        assert largest > 4 * np.pi and _last_rms(run) > 0.05
+    else:
+        assert run.catch_samples > 0
+        assert largest < turns * np.pi and _last_rms(run) < 0.05
 
 
 @pytest.mark.parametrize("lead", [0.0, 1.0, 0.3])
@@ -377,9 +385,9 @@ def test_catch_ignores_sensor_spikes():
 
 def test_catch_never_acts_while_tracking_so_the_run_is_unchanged():
     """With the default identifier and the default threshold, a run without a change is the same
-    with and without the catch."""
-    off = _default_run({"speed": 0.0}, None)
-    on = _default_run({}, None)
+    with and without the catch (two reference periods)."""
+    off = _default_run({"speed": 0.0}, None, duration=40.0)
+    on = _default_run({}, None, duration=40.0)
     assert on.catch_samples == 0
     for name in ("theta", "u", "best_cost"):
         assert np.array_equal(getattr(off, name), getattr(on, name), equal_nan=True)
