@@ -52,12 +52,8 @@ __all__ = [
     "step",
 ]
 
-#: RK4 substeps per sample. Measured against ``solve_ivp`` (DOP853, rtol 1e-13, atol 1e-14) over 20 s
-#: of +/-20 V steps held 0.5-2 s, m = 1..4 kg: the worst sampled-angle error is 2.0e-8 rad at
-#: dt = 0.05 s and 3.5e-8 rad at dt = 0.1 s, both at m = 1 kg where the arm spins over the top
-#: (2-4 kg: <= 2.4e-10 and 3.9e-9 rad). With 10 substeps the same errors are 3.3e-7 and 6.1e-7 rad:
-#: too close to the 1e-6 rad test tolerance. Errors fall 16-fold per doubling (4th order). 20
-#: substeps cost about 1.5 us per sample in the compiled kernel. See ``docs/plant.md``.
+#: RK4 substeps per sample: against a tight ``solve_ivp`` the sampled angle is within 4e-8 rad at
+#: dt <= 0.1 s (10 substeps: 6e-7 rad, too close to the tests' 1e-6); the plant page gives the table.
 DEFAULT_SUBSTEPS = 20
 
 
