@@ -26,14 +26,16 @@ from genfuzzy.envs import ENV_ID, FuzzyInversePolicy
 from genfuzzy.fuzzy import FuzzySystem, load_system
 from genfuzzy.identification import (
     DEFAULT_REGRESSOR,
+    ExcitationConfig,
     IdentifierConfig,
+    excitation_data,
+    excitation_voltage,
     fit_scaling,
     identify,
     regressor_rows,
     regressor_targets,
     valid_indices,
 )
-from genfuzzy.loop import ExcitationConfig, excitation_data, excitation_voltage
 from genfuzzy.plant import ArmParams
 from genfuzzy.reference import ReferenceConfig, reference_trajectory
 
