@@ -32,12 +32,17 @@ from pathlib import Path
 import numpy as np
 
 from genfuzzy.identification import RegressorSpec, regressor_rows
-from genfuzzy.loop import _exact_inverse_voltage
-from genfuzzy.plant import ArmParams, SingleLinkArm
+from genfuzzy.plant import ArmParams, SingleLinkArm, inverse_coefficients
 from genfuzzy.reference import ReferenceConfig, reference_derivatives, reference_trajectory
 
 DT = 0.05
 DURATION = 200.0
+
+
+def _exact_voltage(params, d) -> float:
+    """Equation (1) with the true parameters on the reference derivatives d = (th, d1, d2, d3)."""
+    c3, c2, c1, c0 = inverse_coefficients(d[0], params)
+    return float(c3 * d[3] + c2 * d[2] + c1 * d[1] + c0)
 
 
 def features(rows: np.ndarray) -> np.ndarray:
@@ -76,7 +81,7 @@ def floor(mass: float, lags: int, lead: int) -> dict:
     n = int(round(DURATION / DT))
     _, yr = reference_trajectory(ref, DT, n + lead - 1)
     derivs = reference_derivatives(ref, DT, n)
-    y_ex, u_ex = closed_loop(params, n, lambda k: _exact_inverse_voltage(params, derivs[k]))
+    y_ex, u_ex = closed_loop(params, n, lambda k: _exact_voltage(params, derivs[k]))
     spec = RegressorSpec(
         y_lags=tuple(range(lags)), u_lags=(), coordinates="differences", wrap=True, lead=lead
     )
