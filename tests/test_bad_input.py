@@ -36,6 +36,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from _shared import TINY, TINY_TOML  # a scenario that loads: every case changes one thing in it
 from genfuzzy.fuzzy import FuzzySystem
 from genfuzzy.genetic import GAConfig
 from genfuzzy.identification import ExcitationConfig
@@ -50,23 +51,6 @@ from genfuzzy.scenarios import (
     scenario_from_mapping,
 )
 
-# A scenario that loads (and would run in about a second): every case changes one thing in it.
-TINY = {
-    "duration": 4.0,
-    "reference": {"period": 2.0},
-    "identifier": {"window": 30, "warm_generations": 2},
-    "excitation": {"duration": 5.0},
-}
-TINY_TOML = """\
-duration = 4.0
-[reference]
-period = 2.0
-[identifier]
-window = 30
-warm_generations = 2
-[excitation]
-duration = 5.0
-"""
 HUGE_INT = 10**400  # valid TOML (tomllib reads any integer), beyond float range
 
 

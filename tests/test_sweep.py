@@ -9,6 +9,7 @@ import textwrap
 
 import pytest
 
+from _shared import TINY, TINY_TOML
 from genfuzzy import sweep
 from genfuzzy.cli import main
 from genfuzzy.experiments import TIMING_KEYS, run_scenario
@@ -16,26 +17,8 @@ from genfuzzy.metrics import over_seeds, seed_statistics
 from genfuzzy.scenarios import apply_overrides, parse_override, scenario_from_mapping
 
 # A scenario of a few seconds (0.5 s a run): 4 s, a mass change at 2 s, two reference periods.
-BASE = {
-    "duration": 4.0,
-    "reference": {"period": 2.0},
-    "identifier": {"window": 30, "warm_generations": 2},
-    "excitation": {"duration": 5.0},
-    "disturbance": [{"time": 2.0, "mass": 3.0}],
-}
-BASE_TOML = """
-duration = 4.0
-[reference]
-period = 2.0
-[identifier]
-window = 30
-warm_generations = 2
-[excitation]
-duration = 5.0
-[[disturbance]]
-time = 2.0
-mass = 3.0
-"""
+BASE = {**TINY, "disturbance": [{"time": 2.0, "mass": 3.0}]}
+BASE_TOML = TINY_TOML + "[[disturbance]]\ntime = 2.0\nmass = 3.0\n"
 GRID = ["disturbance.0.mass=1.0,3.0"]
 SEEDS = [0, 1, 2]
 TIMING = TIMING_KEYS
