@@ -24,52 +24,24 @@ import numpy as np
 import genfuzzy.envs  # noqa: F401 (registers genfuzzy/SingleLinkArm-v0)
 from genfuzzy.envs import ENV_ID, FuzzyInversePolicy
 from genfuzzy.fuzzy import FuzzySystem, load_system
-from genfuzzy.identification import (
-    DEFAULT_REGRESSOR,
-    ExcitationConfig,
-    IdentifierConfig,
-    excitation_data,
-    excitation_voltage,
-    fit_scaling,
-    identify,
-    regressor_rows,
-    regressor_targets,
-    valid_indices,
-)
-from genfuzzy.plant import ArmParams
-from genfuzzy.reference import ReferenceConfig, reference_trajectory
+from genfuzzy.identification import DEFAULT_REGRESSOR
+from genfuzzy.loop import LoopConfig
+from genfuzzy.online import reference_row_range, warm_start
 
 DT = 0.05  # s, the environment's default
 MAX_VOLTAGE = 50.0  # V, the environment's default
 
 
 def train(generations: int, seed: int, episode_steps: int) -> FuzzySystem:
-    """Offline identification on the default excitation (120 s), as genfuzzy.online.warm_start does."""
-    config = IdentifierConfig()  # DEFAULT_REGRESSOR: angle and its differences, hybrid least squares
-    spec = config.regressor
-    excitation_rng, identifier_rng = np.random.default_rng(seed).spawn(2)
-    u = excitation_voltage(ExcitationConfig(), DT, excitation_rng)
-    y = excitation_data(ArmParams(), DT, u)
-    k = valid_indices(y.size, spec)
-    X = regressor_rows(y, u, k, spec, DT)
-    t = regressor_targets(u, k, spec)  # u(k - lead)
-    # The controller's queries (rows at k + lead) are known ahead (the reference), so the input
-    # normalization covers them too (outputs-only regressor: no voltage columns to leave unknown).
-    pad = spec.max_lag + 2
-    _, yr = reference_trajectory(ReferenceConfig(), DT, episode_steps + spec.lead)
-    yr_h = np.concatenate([np.zeros(pad), yr])
-    rows = pad + np.arange(episode_steps) + spec.lead
-    queries = regressor_rows(yr_h, np.zeros_like(yr_h), rows, spec, DT)
-    scaling = fit_scaling(np.concatenate([X, queries]))
-
-    def progress(generation, best_cost):
-        if generation % 20 == 0 or generation == generations:
-            print(f"  generation {generation:4d}: RMSE {math.sqrt(best_cost):.4f} V")
-
-    result = identify(
-        X, t, config, identifier_rng, generations, scaling=scaling, snapshot_at=(), callback=progress
-    )
-    return result.system
+    """The loop's own offline warm start (:func:`genfuzzy.online.warm_start`) on the default
+    excitation (120 s); the input scaling also covers the episode's queries (rows at k + lead),
+    known ahead from the reference."""
+    config = LoopConfig(duration=max(episode_steps * DT, 20.0), warm_generations=generations)
+    spec = config.identifier.regressor  # DEFAULT_REGRESSOR: angle and its differences, lead 3
+    queries = reference_row_range(config.reference, spec, DT, episode_steps)
+    ident, info, _ = warm_start(config, np.random.default_rng(seed), scaling_rows=queries)
+    print(f"  {info['generations']} generations: RMSE {info['rmse']:.4f} V (NRMSE {info['nrmse']:.4f})")
+    return ident.best_system()
 
 
 def run_episode(system: FuzzySystem, steps: int, seed: int) -> tuple[float, int, str]:
