@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .identification import regressor_rows
+from .identification import query_rows
 from .plant import inverse_coefficients
 from .reference import DerivativeStream
 from .settings import setting, validate
@@ -114,7 +114,7 @@ class FuzzyInverse:
     def voltage(self, k: int, i: int, hist) -> float:
         online = self.online
         spec = online.spec
-        self.query = online.scaling.apply(regressor_rows(hist.yr, hist.u, i + spec.lead, spec, self.dt))
+        self.query = online.scaling.apply(query_rows(hist.yr, hist.u, i, spec, self.dt))
         u, self.unfired = online.output(self.query)
         u += feedback(self.gains, hist, i, k, self.dt)
         self.catch.update(k, i, hist)

@@ -364,7 +364,7 @@ class FuzzyInversePolicy:
         voltage_limit: float | None = None,
     ) -> None:
         # Imported here so that the environment itself needs only the plant and the reference.
-        from .identification import RegressorSpec, regressor_rows
+        from .identification import RegressorSpec, query_rows
 
         if not callable(system):
             raise ValueError(f"system must be callable on (N, n) rows, got {type(system).__name__}")
@@ -374,7 +374,7 @@ class FuzzyInversePolicy:
             raise ValueError(f"dt must be a finite number > 0 (s), got {dt!r}")
         if voltage_limit is not None and not (_is_real(voltage_limit) and voltage_limit > 0):
             raise ValueError(f"voltage_limit must be a number > 0 (V) or None, got {voltage_limit!r}")
-        self._regressor_rows = regressor_rows
+        self._query_rows = query_rows
         self.system = system
         self.regressor_spec = regressor_spec
         self.dt = float(dt)
@@ -407,7 +407,7 @@ class FuzzyInversePolicy:
         self._u[:-1] = self._u[1:]
         self._yr[-1 - lead :] = observation[3 : 4 + lead]  # yr(k) .. yr(k + lead)
         self._u[-1 - lead :] = 0.0  # u(k) is being computed; later ones are never read (lags > lead)
-        row = self._regressor_rows(self._yr, self._u, self._size - 1, self.regressor_spec, self.dt)
+        row = self._query_rows(self._yr, self._u, self._size - 1 - lead, self.regressor_spec, self.dt)
         voltage = float(np.asarray(self.system(row[None, :]), dtype=float).reshape(-1)[0])
         if self.voltage_limit is not None and math.isfinite(voltage):
             voltage = min(max(voltage, -self.voltage_limit), self.voltage_limit)

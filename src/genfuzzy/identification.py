@@ -40,6 +40,7 @@ __all__ = [
     "IdentifierConfig",
     "regressor_rows",
     "regressor_targets",
+    "query_rows",
     "valid_indices",
     "fit_scaling",
     "gene_bounds",
@@ -227,6 +228,13 @@ def regressor_rows(y: np.ndarray, u: np.ndarray, k, spec: RegressorSpec, dt: flo
         cols.append(u[k - j])
     rows = np.stack(cols, axis=-1)
     return rows[0] if scalar else rows
+
+
+def query_rows(yr: np.ndarray, u: np.ndarray, k, spec: RegressorSpec, dt: float) -> np.ndarray:
+    """The inverse controller's query rows for u(k) (equation 12): the rows of index k + lead of
+    the reference-model output ``yr`` (known ahead) and the past inputs ``u``; their "target" is
+    the voltage u(k) to apply."""
+    return regressor_rows(yr, u, np.asarray(k) + spec.lead if np.ndim(k) else k + spec.lead, spec, dt)
 
 
 def regressor_targets(u: np.ndarray, k, spec: RegressorSpec | None = None) -> np.ndarray:

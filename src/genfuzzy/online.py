@@ -24,6 +24,7 @@ from .identification import (
     excitation_voltage,
     fit_scaling,
     identify,
+    query_rows,
     regressor_rows,
     regressor_targets,
     valid_indices,
@@ -136,7 +137,7 @@ def reference_row_range(reference, spec, dt: float, n: int, chunk: int = 10_000)
         end = pad + k1 + lead  # the block's rows read yr_h up to index end - 1
         _, yr = stream.next(end - (a0 + seg.size))
         seg = np.concatenate([seg, yr])
-        block = regressor_rows(seg, seg, np.arange(pad + k0 + lead, end) - a0, spec, dt)
+        block = query_rows(seg, seg, np.arange(pad + k0, end - lead) - a0, spec, dt)
         bmin, bmax = block.min(axis=0), block.max(axis=0)
         lo = bmin if lo is None else np.minimum(lo, bmin)
         hi = bmax if hi is None else np.maximum(hi, bmax)
@@ -208,7 +209,7 @@ class OnlineIdentifier:
         ``yf``, ``uf`` and run the sample's generations; True if they ran."""
         spec, config = self.spec, self.config
         row_n = self.ident.scaling.apply(regressor_rows(yf, uf, i, spec, self.dt))
-        target = uf[i - spec.lead]
+        target = regressor_targets(uf, i, spec)
         if self.detector.active:
             innovation = target - self.ident.best_output(row_n)[0]
             if self.detector.update(innovation, self.ident.state.best_cost):
