@@ -3,13 +3,14 @@ A Gymnasium episode with the fuzzy inverse policy
 =================================================
 
 ``genfuzzy.envs`` registers the arm as the Gymnasium environment ``genfuzzy/SingleLinkArm-v0``:
-observation ``[theta, omega, current, yr(k), yr(k+1)]``, action the voltage, reward minus the
-squared tracking error. Each step is exactly one sample of :class:`genfuzzy.SingleLinkArm`.
+observation ``[theta, omega, current, yr(k), ..., yr(k+preview)]``, action the voltage, reward
+minus the squared tracking error. Each step is exactly one sample of :class:`genfuzzy.SingleLinkArm`.
 
 An inverse model identified offline drives it as a policy
 (:class:`genfuzzy.envs.FuzzyInversePolicy`, the paper's equation (12)). This example trains a
-quick model on excitation data with a regressor whose lead the environment's one-sample preview
-serves (rows ``y(k..k-5) -> u(k-1)``), then runs a 60 s episode with a load change at 30 s. The
+quick model on excitation data with the default regressor (rows ``y(k..k-5) -> u(k-3)``: it
+reads the reference three samples ahead, so the environment is made with ``preview =
+policy.preview``), then runs a 60 s episode with a load change at 30 s. The
 identifier does not learn during the episode (the online loop of
 :func:`genfuzzy.run_online` does), so the heavier arm is tracked less well after the change.
 
@@ -23,12 +24,12 @@ import numpy as np
 import genfuzzy
 import genfuzzy.envs  # registers genfuzzy/SingleLinkArm-v0
 from genfuzzy.envs import FuzzyInversePolicy
-from genfuzzy.identification import RegressorSpec, regressor_rows, regressor_targets, valid_indices
+from genfuzzy.identification import DEFAULT_REGRESSOR, regressor_rows, regressor_targets, valid_indices
 from genfuzzy.plant import simulate
 from genfuzzy.reference import reference_model_output
 
 DT = 0.05  # s, the environment's sample time
-spec = RegressorSpec(y_lags=(0, 1, 2, 3, 4, 5), u_lags=(), coordinates="differences", wrap=True, lead=1)
+spec = DEFAULT_REGRESSOR
 config = genfuzzy.IdentifierConfig(regressor=spec)
 
 # excitation: random levels in +-18 V held 1-3 s, smoothed (the warm start's signal)
@@ -40,8 +41,13 @@ y = simulate(genfuzzy.ArmParams(), DT, u)[:-1, 0]
 k = valid_indices(y.size, spec)
 model = genfuzzy.identify(regressor_rows(y, u, k, spec, DT), regressor_targets(u, k, spec), config, rng, 15)
 
-env = gym.make("genfuzzy/SingleLinkArm-v0", max_episode_steps=1200, load_changes=[(30.0, {"mass": 3.0})])
 policy = FuzzyInversePolicy(model.system, spec, DT, voltage_limit=50.0)
+env = gym.make(
+    "genfuzzy/SingleLinkArm-v0",
+    max_episode_steps=1200,
+    load_changes=[(30.0, {"mass": 3.0})],
+    preview=policy.preview,
+)
 obs, _ = env.reset(seed=0)
 policy.reset()
 log, done = [], False
