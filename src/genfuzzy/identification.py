@@ -263,16 +263,6 @@ def fit_scaling(X: np.ndarray, margin: float = 0.1) -> InputScaling:
 
 
 #: The identifier's real-valued settings (each a finite number in [0, 1e6]).
-NUMERIC_SETTINGS = (
-    "ridge",
-    "slope_ridge",
-    "init_width",
-    "center_sigma",
-    "width_sigma",
-    "output_sigma",
-    "min_width",
-    "max_width",
-)
 
 
 @dataclass(frozen=True)

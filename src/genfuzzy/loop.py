@@ -49,9 +49,6 @@ class Disturbance:
     time: float
     changes: dict
 
-    def apply(self, params: ArmParams) -> ArmParams:
-        return replace(params, **self.changes)
-
 
 def _gains(key: str, names: tuple, values) -> tuple:
     if not isinstance(values, (tuple, list)) or len(values) != len(names):

@@ -88,10 +88,6 @@ class ReferenceConfig:
             object.__setattr__(self, "_csv", _read_reference_csv(self.csv_path))
 
 
-def _is_real(value) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool)
-
-
 def _read_reference_csv(path: str) -> tuple:
     try:
         data = np.genfromtxt(path, delimiter=",", names=True, dtype=float)
