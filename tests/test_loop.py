@@ -336,11 +336,11 @@ def test_catch_brakes_with_its_gain(lead):
 def test_catch_lead_shortens_the_braking_after_a_load_drop():
     """The armature lag (La/Ra = 1 s) makes a plain velocity brake act late; the lead that
     cancels it stops the runaway with fewer braking samples, and the arm tracks better in the
-    period after (2 -> 1 kg at 30 s, seed 0, a stiff slopes' ridge of 1 where the plain brake
-    pumps the swing; the design notes give the measurements over seeds)."""
+    20 s after (2 -> 1 kg at 30 s, seed 0, a stiff slopes' ridge of 1 where the plain brake pumps
+    the swing: 126 braked samples against 15; the design notes give the measurements over seeds)."""
     stiff = {"slope_ridge": 1.0}
-    plain = _default_run({"lead": 0.0, "speed": 2.0}, 1.0, identifier=stiff)
-    lead = _default_run({"lead": 1.0, "speed": 2.0}, 1.0, identifier=stiff)
+    plain = _default_run({"lead": 0.0, "speed": 2.0}, 1.0, duration=50.0, identifier=stiff)
+    lead = _default_run({"lead": 1.0, "speed": 2.0}, 1.0, duration=50.0, identifier=stiff)
     assert 0 < lead.catch_samples < 0.5 * plain.catch_samples
     assert _last_rms(lead) < 0.7 * _last_rms(plain)
 
