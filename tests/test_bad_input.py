@@ -6,9 +6,9 @@ Three tables of cases, then a property-based fuzz of the scenario loader:
   wrong types, unknown keys in every table, missing and inconsistent values, and every numeric
   setting set to NaN, +-inf, a negative number, zero (where it must be positive) and an absurdly
   large number; each must raise ``ValueError`` whose message names the setting;
-* the real command line (``python -m genfuzzy.cli``, run two at a time): bad files, bad output
-  folders, bad options; each must exit with code 2 and print exactly one line to stderr, naming the
-  setting, and create no output;
+* the command line (one case per command as a real ``python -m genfuzzy.cli`` process, the rest
+  through :func:`genfuzzy.cli.main`): bad files, bad output folders, bad options; each must exit
+  with code 2 and print exactly one line to stderr, naming the setting, and create no output;
 * corrupted rule tables for :meth:`genfuzzy.fuzzy.FuzzySystem.load`.
 
 Cases carrying a ``found_bug`` mark were bugs in ``src/`` when this suite was written (the reason
@@ -27,7 +27,6 @@ import os
 import re
 import subprocess
 import sys
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
@@ -578,7 +577,6 @@ class CliCase:
     out: str | None = "out"  # the output (folder or file) that must not appear
     out_exists: bool = False  # create the output folder first: then no summary.json may appear
     reason: str | None = None  # xfail: a bug in src/
-    slow: bool = False  # each command line spends 1.5-3 s importing; the default run keeps a sample
 
 
 CLI_CASES = [
@@ -600,7 +598,6 @@ CLI_CASES = [
         ["run", "{dir}/s.toml", "--out", "{dir}/out"],
         r"reference\.period",
         files={"s.toml": TINY_TOML.replace("period = 2.0", "period = inf")},
-        slow=True,
     ),
     CliCase(
         "run-bool-for-int",
@@ -608,35 +605,30 @@ CLI_CASES = [
         r"\bseed\b",
         files={"s.toml": "seed = true\n" + TINY_TOML},
         out_exists=True,
-        slow=True,
     ),
     CliCase(
         "run-disturbance-without-time",
         ["run", "{dir}/s.toml", "--out", "{dir}/out"],
         r"disturbance\[0\]\.time",
         files={"s.toml": TINY_TOML + "[[disturbance]]\nmass = 3.0\n"},
-        slow=True,
     ),
     CliCase(
         "run-disturbance-at-end",
         ["run", "{dir}/s.toml", "--out", "{dir}/out"],
         r"disturbance\[0\]\.time",
         files={"s.toml": TINY_TOML + "[[disturbance]]\ntime = 4.0\nmass = 3.0\n"},
-        slow=True,
     ),
     CliCase(
         "run-set-elite-equals-population",
         ["run", "{dir}/s.toml", "--out", "{dir}/out", "--set", "ga.elite=50"],
         r"\bga\b.*\belite\b",
         files={"s.toml": TINY_TOML},
-        slow=True,
     ),
     CliCase(
         "run-set-window-below-lags",
         ["run", "{dir}/s.toml", "--out", "{dir}/out", "--set", "identifier.window=3"],
         r"identifier\.window",
         files={"s.toml": TINY_TOML},
-        slow=True,
     ),
     CliCase(
         "run-set-log_every-zero",
@@ -649,14 +641,12 @@ CLI_CASES = [
         ["run", "{dir}/s.toml", "--out", "{dir}/out"],
         r"\blog_every must be an integer\b",
         files={"s.toml": "log_every = 2.5\n" + TINY_TOML},
-        slow=True,
     ),
     CliCase(
         "run-set-list-for-table",
         ["run", "{dir}/s.toml", "--out", "{dir}/out", "--set", "reference=[1]"],
         r"\breference\b",
         files={"s.toml": TINY_TOML},
-        slow=True,
     ),
     CliCase(
         "run-truncated-file",
@@ -675,7 +665,6 @@ CLI_CASES = [
         "run-directory-as-file",
         ["run", "{dir}", "--out", "{dir}/out"],
         r"cannot read scenario file",
-        slow=True,
     ),
     CliCase(
         "run-out-in-proc",
@@ -704,14 +693,12 @@ CLI_CASES = [
         r"reference\.csv_path",
         files={"s.toml": TINY_TOML.replace("period = 2.0", 'period = 2.0\nshape = "csv"\ncsv_path = 3')},
         reason="two lines on stderr (numpy's TypeError text), and they do not name reference.csv_path",
-        slow=True,
     ),
     CliCase(
         "plant-unknown-field",
         ["plant", "{dir}/in.csv", "{dir}/out", "--set", "plant.mas=3"],
         r"\bmas\b",
         files={"in.csv": "time,voltage\n0,1\n1,2\n"},
-        slow=True,
     ),
     CliCase(
         "plant-set-without-value",
@@ -726,7 +713,6 @@ CLI_CASES = [
         r"--duration",
         files={"in.csv": "time,voltage\n0,1\n1,2\n"},
         reason="accepted: exit code 0 and a CSV with a header and no samples",
-        slow=True,
     ),
     CliCase(
         "plant-infinite-duration",
@@ -734,7 +720,6 @@ CLI_CASES = [
         r"--duration",
         files={"in.csv": "time,voltage\n0,1\n1,2\n"},
         reason="OverflowError: cannot convert float infinity to integer, with a traceback",
-        slow=True,
     ),
     CliCase(
         "plant-negative-voltage-limit",
@@ -742,7 +727,6 @@ CLI_CASES = [
         r"--voltage-limit",
         files={"in.csv": "time,voltage\n0,1\n1,2\n"},
         reason="SingleLinkArm's ValueError escapes: traceback, exit code 1",
-        slow=True,
     ),
     CliCase("identify-zero-rules", ["identify", "--out", "{dir}/out", "--rules", "0"], r"--rules"),
     CliCase(
@@ -754,42 +738,59 @@ CLI_CASES = [
         "paper-zero-workers",
         ["paper", "--quick", "--out", "{dir}/out", "--workers", "0"],
         r"--workers",
-        slow=True,
     ),
 ]
 
 
-def _run_cli(case: CliCase, root: Path) -> tuple[subprocess.CompletedProcess, Path]:
+#: One case per command runs as a real process (``python -m genfuzzy.cli``: the entry point, its
+#: exit code and its stderr); the others call :func:`genfuzzy.cli.main` in the test's process,
+#: which is the same code path after the interpreter starts, without 1.5-3 s of imports each.
+PROCESS_CASES = {
+    "run-unknown-key-in-file",
+    "plant-unknown-field",
+    "identify-zero-rules",
+    "paper-unknown-ga-key",
+}
+
+
+class _Outcome:
+    """What a command line left: its exit code and its stderr."""
+
+    def __init__(self, returncode: int, stderr: str):
+        self.returncode, self.stderr = returncode, stderr
+
+
+def _case_folder(case: CliCase, root: Path) -> tuple[Path, list]:
     folder = root / case.id
     folder.mkdir()
     for name, content in case.files.items():
         (folder / name).write_bytes(content if isinstance(content, bytes) else content.encode())
     if case.out_exists:
         (folder / case.out).mkdir()
-    args = [a.replace("{dir}", str(folder)) for a in case.args]
-    env = {**os.environ, "MPLBACKEND": "Agg"}
-    proc = subprocess.run(
-        [sys.executable, "-m", "genfuzzy.cli", *args],
-        capture_output=True,
-        text=True,
-        cwd=folder,
-        env=env,
-        timeout=120,
-    )
-    return proc, folder
+    return folder, [a.replace("{dir}", str(folder)) for a in case.args]
 
 
-@pytest.fixture(scope="module")
-def cli_runs(request, tmp_path_factory):
-    """The selected command lines, started two at a time up front (each spends ~1.5 s importing)."""
-    selected = {
-        item.callspec.id
-        for item in request.session.items
-        if getattr(item, "originalname", None) == "test_cli_rejects_with_one_line"
-    }
-    root = tmp_path_factory.mktemp("cli")
-    with ThreadPoolExecutor(max_workers=2) as pool:
-        yield {case.id: pool.submit(_run_cli, case, root) for case in CLI_CASES if case.id in selected}
+def _run_cli(case: CliCase, root: Path, monkeypatch, capsys) -> tuple[_Outcome, Path]:
+    folder, args = _case_folder(case, root)
+    if case.id in PROCESS_CASES:
+        proc = subprocess.run(
+            [sys.executable, "-m", "genfuzzy.cli", *args],
+            capture_output=True,
+            text=True,
+            cwd=folder,
+            env={**os.environ, "MPLBACKEND": "Agg"},
+            timeout=120,
+        )
+        return _Outcome(proc.returncode, proc.stderr), folder
+    from genfuzzy.cli import main
+
+    monkeypatch.chdir(folder)
+    capsys.readouterr()
+    try:
+        code = main(args)
+    except SystemExit as exc:  # argparse's own exits
+        code = exc.code
+    return _Outcome(code, capsys.readouterr().err), folder
 
 
 @pytest.mark.parametrize(
@@ -798,13 +799,13 @@ def cli_runs(request, tmp_path_factory):
         pytest.param(
             c,
             id=c.id,
-            marks=(() if c.reason is None else (_xfail(c.reason),)) + ((pytest.mark.slow,) if c.slow else ()),
+            marks=(() if c.reason is None else (_xfail(c.reason),)),
         )
         for c in CLI_CASES
     ],
 )
-def test_cli_rejects_with_one_line(case, cli_runs):
-    proc, folder = cli_runs[case.id].result()
+def test_cli_rejects_with_one_line(case, tmp_path, monkeypatch, capsys):
+    proc, folder = _run_cli(case, tmp_path, monkeypatch, capsys)
     command = case.args[0]
     lines = proc.stderr.splitlines()
     assert "Traceback" not in proc.stderr, proc.stderr
@@ -818,6 +819,10 @@ def test_cli_rejects_with_one_line(case, cli_runs):
             assert out.is_dir() and not (out / "summary.json").exists()
         else:
             assert not out.exists()
+
+
+def test_every_command_has_a_real_process_case():
+    assert {c.args[0] for c in CLI_CASES if c.id in PROCESS_CASES} == {c.args[0] for c in CLI_CASES}
 
 
 # ----------------------------------------------------------------------- corrupted rule tables
