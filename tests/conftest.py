@@ -8,7 +8,7 @@ and the parallel kernels give the serial ones' numbers).
 Before the workers start, the controlling process fills numba's on-disk cache with the kernels
 of a first-order and a zero-order loop, one process each on the two cores (``_warm_jit.py``):
 every worker then loads them instead of compiling its own copies (about a minute of compiling
-per worker on a cold cache, a second or two on a warm one).
+per worker on a cold cache, a second or two on a warm one). The slow tests run first.
 """
 
 import os
@@ -41,3 +41,9 @@ def pytest_configure(config):
     if getattr(config.option, "collectonly", False):
         return
     _warm_numba_cache()
+
+
+def pytest_collection_modifyitems(config, items):
+    """The slow end-to-end tests first: the two workers then share out the short ones at the end
+    instead of one of them finishing a long test alone."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
