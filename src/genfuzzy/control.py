@@ -13,7 +13,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from .identification import query_rows
-from .plant import inverse_coefficients
 from .reference import DerivativeStream
 from .settings import setting, validate
 
@@ -141,11 +140,17 @@ class PID:
 
 
 class ExactInverse:
-    """Equation (1) with the plant's true parameters on the reference model's exact
-    derivatives (:class:`~genfuzzy.reference.DerivativeStream`): the bound a learned inverse
-    can reach, plus the same feedback term."""
+    """The plant's exact inverse with its true parameters in force (equation (1) for the arm:
+    ``plant.inverse_input``) on the reference model's exact derivatives
+    (:class:`~genfuzzy.reference.DerivativeStream`): the bound a learned inverse can reach,
+    plus the same feedback term."""
 
     def __init__(self, plant, reference, dt: float, n: int, feedback_gains: tuple, chunk: int = 1000):
+        if not callable(getattr(plant, "inverse_input", None)):
+            raise ValueError(
+                "controller = 'exact' needs a plant with an exact inverse (inverse_input); "
+                f"{type(plant).__name__} has none"
+            )
         self.plant = plant
         self.gains = feedback_gains
         self.dt = dt
@@ -160,6 +165,5 @@ class ExactInverse:
             self._d0 = k
             self._derivs = self._stream.next(min(self.chunk, self.n - k))
         th, d1, d2, d3 = self._derivs[k - self._d0]
-        c3, c2, c1, c0 = inverse_coefficients(th, self.plant.params)
-        u = float(c3 * d3 + c2 * d2 + c1 * d1 + c0)
+        u = self.plant.inverse_input(th, d1, d2, d3)
         return u + feedback(self.gains, hist, i, k, self.dt)

@@ -90,6 +90,16 @@ def pose_output(result: RunResult) -> np.ndarray:
     return pose_angle(result.theta, result.yr)
 
 
+def _plant_settings(plant) -> dict:
+    """The arm's parameters, or a plant object's model name and nominal parameters."""
+    if isinstance(plant, ArmParams):
+        return asdict(plant)
+    from .plants import plant_params
+
+    params = plant_params(getattr(plant, "nominal", plant.params))
+    return {"model": getattr(plant, "model", "") or type(plant).__name__, **params}
+
+
 def settings_dict(scenario: Scenario) -> dict:
     loop = scenario.loop
     ident = loop.identifier
@@ -97,7 +107,7 @@ def settings_dict(scenario: Scenario) -> dict:
         {
             "dt": loop.dt,
             "duration": loop.duration,
-            "plant": asdict(loop.plant),
+            "plant": _plant_settings(loop.plant),
             "disturbances": [{"time": d.time, **d.changes} for d in loop.disturbances],
             "reference": {k: v for k, v in asdict(loop.reference).items() if not k.startswith("_")},
             "identifier": {

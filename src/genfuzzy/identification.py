@@ -53,6 +53,7 @@ __all__ = [
     "ExcitationConfig",
     "excitation_voltage",
     "excitation_data",
+    "excitation_response",
 ]
 
 
@@ -709,13 +710,14 @@ def identify(
 class ExcitationConfig:
     """The open-loop voltage that excites the arm for the offline warm start.
 
-    Random levels uniform in [-level, level] V, each held for a random time in
+    Random levels uniform in [center - level, center + level] V, each held for a random time in
     [hold_min, hold_max] s, smoothed by the critically damped filter (a/(s+a))**3 with
     a = ``smoothing`` rad/s so that the voltage, like a tracking controller's, has no jumps. At
     2 kg, +-18 V keeps the arm in about +-1.5 rad, the working range of the +-1 rad reference.
     """
 
     level: float = setting(18.0, low=0, low_open=True, high=1e5, unit="V", doc="largest level")
+    center: float = setting(0.0, low=-1e5, high=1e5, unit="V", doc="middle of the levels")
     hold_min: float = setting(1.0, low=0, low_open=True, high=1e5, unit="s", doc="shortest hold")
     hold_max: float = setting(3.0, low=0, low_open=True, high=1e5, unit="s", doc="longest hold")
     smoothing: float = setting(3.0, low=0, low_open=True, high=1e5, unit="rad/s", doc="filter corner")
@@ -738,7 +740,7 @@ def excitation_voltage(config: ExcitationConfig, dt: float, rng: np.random.Gener
         h = rng.uniform(config.hold_min, config.hold_max)
         holds.append(h)
         total += h
-    levels = rng.uniform(-config.level, config.level, len(holds))
+    levels = rng.uniform(config.center - config.level, config.center + config.level, len(holds))
     edges = np.cumsum(holds)
     t = np.arange(n) * dt
     raw = levels[np.searchsorted(edges, t, side="right").clip(0, len(levels) - 1)]
@@ -750,3 +752,25 @@ def excitation_data(params, dt: float, voltages: np.ndarray) -> np.ndarray:
     from .plant import simulate
 
     return simulate(params, dt, voltages)[:-1, 0]
+
+
+def excitation_response(plant, dt: float, voltages: np.ndarray, rng=None) -> tuple[np.ndarray, np.ndarray]:
+    """The inputs applied and the outputs y(0..N-1) of a plant from its reset, driven by ``voltages``.
+
+    For the arm's parameters (:class:`~genfuzzy.plant.ArmParams`) this is ``voltages`` and
+    :func:`excitation_data`; any other plant (:class:`~genfuzzy.plant.Plant`) is reset with
+    ``rng`` and stepped, and the inputs are those it applied after its own clipping.
+    """
+    from .plant import ArmParams
+
+    if isinstance(plant, ArmParams):
+        return voltages, excitation_data(plant, dt, voltages)
+    n = voltages.shape[0]
+    y, applied = np.empty(n), np.empty(n)
+    y[0] = plant.reset(rng)
+    for k in range(n - 1):
+        y[k + 1] = plant.step(voltages[k])
+        applied[k] = plant.last_input
+    low, high = plant.input_limits
+    applied[n - 1] = min(max(voltages[n - 1], low), high)  # the last input is never applied
+    return applied, y

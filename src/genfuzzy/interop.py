@@ -4,7 +4,9 @@ python-control (optional extra ``control``)
     :func:`to_control_nlsys` wraps :func:`genfuzzy.plant.derivative` as a ``control.nlsys`` (states
     theta, omega, current; input V; output theta) and :func:`to_control_ss` wraps
     :func:`genfuzzy.plant.linearize` as a ``control.ss``, so the arm of Section II can be simulated,
-    linearized, discretized and designed for with python-control's tools.
+    linearized, discretized and designed for with python-control's tools. The other way round,
+    :func:`plant_from_control` makes a SISO ``NonlinearIOSystem`` (continuous or discrete) a plant
+    the online loop controls (:class:`genfuzzy.plants.ODEPlant`).
 
 FuzzyLite (optional extra ``fuzzylite``, needed only to *run* an exported engine)
     :func:`to_fll` writes a :class:`genfuzzy.fuzzy.FuzzySystem` in the FuzzyLite Language (FLL) as a
@@ -49,7 +51,7 @@ import numpy as np
 from .fuzzy import FuzzySystem, LinearFuzzySystem
 from .plant import ArmParams, derivative, linearize
 
-__all__ = ["from_fll", "to_control_nlsys", "to_control_ss", "to_fll"]
+__all__ = ["from_fll", "plant_from_control", "to_control_nlsys", "to_control_ss", "to_fll"]
 
 STATE_NAMES = ("theta", "omega", "current")
 INPUT_NAME = "V"
@@ -110,6 +112,80 @@ def to_control_nlsys(params: ArmParams = ArmParams(), name: str = "arm"):  # noq
         params=defaults,
         name=name,
         dt=0,
+    )
+
+
+def plant_from_control(
+    sys,
+    dt: float,
+    *,
+    x0=None,
+    input_limits: tuple = (-math.inf, math.inf),
+    wraps: bool = False,
+    output_bound: float = math.inf,
+    substeps: int | None = None,
+):
+    """A python-control SISO ``NonlinearIOSystem`` as a plant for the online loop.
+
+    Continuous (``sys.dt == 0``): ``sys.dynamics(t, x, u, params)`` is integrated over each
+    sample with the input held (zero-order hold) by fixed-step classical RK4, ``substeps`` steps
+    per sample (:data:`genfuzzy.plant.DEFAULT_SUBSTEPS` by default). Discrete: ``sys.dt`` must
+    equal ``dt`` and ``sys.dynamics`` gives the next state, once per sample. The output is
+    ``sys.output(t, x, 0, params)``: the system must have no direct feedthrough. The system is
+    taken as time-invariant (``t = 0``). ``sys.params`` are the nominal parameters; a
+    disturbance changes them by name (e.g. ``{"mass": 3.0}``).
+
+    Parameters
+    ----------
+    sys : control.NonlinearIOSystem
+        One input, one output.
+    dt : float
+        Sample time (s).
+    x0 : array_like (nstates,), optional
+        The state at reset; zeros by default.
+    input_limits, wraps, output_bound
+        As in :class:`genfuzzy.plants.ODEPlant`.
+
+    Raises
+    ------
+    ValueError
+        If the system is not SISO, or a discrete one's ``dt`` differs.
+    """
+    from .plant import DEFAULT_SUBSTEPS
+    from .plants import ODEPlant
+
+    control = _import_control()
+    if not isinstance(sys, control.NonlinearIOSystem):
+        raise ValueError(f"sys must be a control.NonlinearIOSystem, got {type(sys).__name__}")
+    if sys.ninputs != 1 or sys.noutputs != 1:
+        raise ValueError(f"sys must have one input and one output, got {sys.ninputs} and {sys.noutputs}")
+    discrete = bool(sys.dt) and sys.dt is not True
+    if sys.dt is True or (discrete and not math.isclose(float(sys.dt), dt, rel_tol=1e-12)):
+        raise ValueError(f"a discrete sys must have sys.dt equal to dt = {dt}, got {sys.dt}")
+    n = sys.nstates
+    x0 = np.zeros(n) if x0 is None else np.asarray(x0, dtype=float)
+    if x0.shape != (n,):
+        raise ValueError(f"x0 must have shape ({n},), got {x0.shape}")
+    zero = np.zeros(1)
+
+    def f(x, u, params):
+        return np.asarray(sys.dynamics(0.0, x, np.array([u]), params), dtype=float).reshape(n)
+
+    def output(x, params):
+        return float(np.asarray(sys.output(0.0, x, zero, params)).reshape(-1)[0])
+
+    return ODEPlant(
+        f,
+        output,
+        x0,
+        dict(sys.params),
+        dt,
+        input_limits=input_limits,
+        wraps=wraps,
+        output_bound=output_bound,
+        substeps=DEFAULT_SUBSTEPS if substeps is None else substeps,
+        discrete=discrete,
+        model=f"control:{sys.name}",
     )
 
 

@@ -9,6 +9,7 @@ The baselines (PID, the exact-model inverse) run through the same loop, scenario
 
 from __future__ import annotations
 
+import copy
 import math
 import time
 from dataclasses import dataclass, field, fields, replace
@@ -20,7 +21,7 @@ from .control import PID, CatchConfig, ExactInverse, FuzzyInverse
 from .detect import DetectConfig
 from .identification import ExcitationConfig, IdentifierConfig
 from .online import OnlineIdentifier, reference_row_range, warm_start
-from .plant import DEFAULT_SUBSTEPS, ArmParams, PlantDivergenceError, SingleLinkArm
+from .plant import DEFAULT_SUBSTEPS, ArmParams, Plant, PlantDivergenceError, SingleLinkArm, output_wraps
 from .reference import LowPassFilter, ReferenceConfig, ReferenceStream
 from .results import RunResult, SampleTimes
 from .runlog import ArrayLog
@@ -69,11 +70,18 @@ class LoopConfig:
     (Kp V/rad, Ki V/(rad s), Kd V s/rad) and ``feedback_gains`` (Kp V/rad, Kd V s/rad) a feedback
     term u = f(yr...) + Kp (yr - y) + Kd (dyr - dy) added to the inverse controllers (beyond the
     paper; (0, 0) is its pure feedforward). :meth:`paper` is the paper's configuration.
+
+    ``plant`` is the arm's :class:`~genfuzzy.plant.ArmParams` (the default) or any
+    :class:`~genfuzzy.plant.Plant` object (e.g. :mod:`genfuzzy.plants`): its ``dt`` must be
+    ``dt``, its disturbances are tried on a copy of it before the run, it clips its own input
+    (``input_limits``; ``voltage_limit`` and ``angle_bound`` are the arm's) and, unless it is an
+    angle (``wraps``), the regressor does not wrap its output. The gains and the units named
+    V and rad are then the plant's input and output units.
     """
 
     dt: float = setting(0.05, low=1e-4, high=1.0, unit="s", doc="sample time")
     duration: float = setting(200.0, low=0, low_open=True, high=1e6, unit="s", doc="length of the run")
-    plant: ArmParams = field(default_factory=ArmParams)
+    plant: ArmParams | Plant = field(default_factory=ArmParams)
     disturbances: tuple = ()
     reference: ReferenceConfig = field(default_factory=ReferenceConfig)
     identifier: IdentifierConfig = field(default_factory=IdentifierConfig)
@@ -124,8 +132,12 @@ class LoopConfig:
 
     def __post_init__(self):
         validate(self)
+        if not isinstance(self.plant, (ArmParams, Plant)):
+            raise ValueError(
+                "plant must be an ArmParams or a plant (reset, step, change, dt, input_limits, params, "
+                f"output, last_input), got {type(self.plant).__name__}"
+            )
         for name, cls in (
-            ("plant", ArmParams),
             ("reference", ReferenceConfig),
             ("identifier", IdentifierConfig),
             ("excitation", ExcitationConfig),
@@ -165,6 +177,56 @@ class LoopConfig:
             )
         if self.faults.stuck_at is not None:
             check_number("faults.stuck_at", self.faults.stuck_at, low=0, high=duration)
+        if not isinstance(self.plant, ArmParams):
+            self._check_plant()
+        else:
+            self._check_arm()
+        ref = self.reference
+        if ref.step_time is not None and ref.step_time < dt:
+            raise ValueError(f"reference.step_time must be at least dt = {dt} s, got {ref.step_time}")
+        if dt > ref.period / 4:
+            raise ValueError(f"dt must be at most reference.period / 4 = {ref.period / 4:g} s, got {dt}")
+        if duration < ref.period:
+            raise ValueError(
+                f"duration ({duration} s) must be at least one reference period (reference.period = "
+                f"{ref.period} s)"
+            )
+
+    def _check_plant(self) -> None:
+        """A plant object: its dt, the arm-only settings, the exact inverse, and every scheduled
+        change tried in time order on a copy of it (the plant's own checks, messages naming the
+        disturbance)."""
+        plant = self.plant
+        if plant.dt != self.dt:
+            raise ValueError(f"the plant's dt ({plant.dt} s) must equal dt = {self.dt} s")
+        if self.voltage_limit is not None:
+            raise ValueError(
+                "voltage_limit is the arm's saturation; a plant of its own clips its input "
+                f"(input_limits = {plant.input_limits})"
+            )
+        if self.controller == "exact" and not callable(getattr(plant, "inverse_input", None)):
+            raise ValueError(
+                f"controller = 'exact' needs a plant with an exact inverse (inverse_input); "
+                f"{type(plant).__name__} has none"
+            )
+        trial = copy.deepcopy(plant)
+        trial.reset(None)
+        for i, d in enumerate(self.disturbances):
+            _check_disturbance(d, f"disturbance[{i}]", self.duration, arm=False)
+        for i, d in enumerate(sorted(self.disturbances, key=lambda d: d.time)):
+            try:
+                trial.change(dict(d.changes))
+            except (ValueError, TypeError) as exc:
+                msg = (
+                    str(exc)
+                    .replace("'change.", f"'disturbance[{i}].")
+                    .replace("plant.", f"disturbance[{i}].")
+                )
+                raise ValueError(msg) from None
+
+    def _check_arm(self) -> None:
+        """The arm's parameters, their changes and the integrator's stability."""
+        dt, duration = self.dt, self.duration
         for name in (f.name for f in fields(ArmParams)):
             check_number(f"plant.{name}", getattr(self.plant, name), high=PLANT_MAX)
         param_sets = [("plant", self.plant)]
@@ -177,11 +239,6 @@ class LoopConfig:
             except ValueError as exc:
                 raise ValueError(str(exc).replace("ArmParams.", f"disturbance[{i}].")) from None
             param_sets.append((f"disturbance[{i}]", params))
-        ref = self.reference
-        if ref.step_time is not None and ref.step_time < dt:
-            raise ValueError(f"reference.step_time must be at least dt = {dt} s, got {ref.step_time}")
-        if dt > ref.period / 4:
-            raise ValueError(f"dt must be at most reference.period / 4 = {ref.period / 4:g} s, got {dt}")
         for label, p in param_sets:  # explicit RK4: La/Ra must span a few substeps
             tau = p.inductance / p.resistance
             if tau < dt / DEFAULT_SUBSTEPS / 2.5:
@@ -190,11 +247,6 @@ class LoopConfig:
                     f"{tau:.3g} s) must be at least {dt / DEFAULT_SUBSTEPS / 2.5:.3g} s at dt = {dt} s "
                     f"for the integrator to be stable"
                 )
-        if duration < ref.period:
-            raise ValueError(
-                f"duration ({duration} s) must be at least one reference period (reference.period = "
-                f"{ref.period} s)"
-            )
 
     @classmethod
     def paper(cls, **changes) -> LoopConfig:
@@ -217,7 +269,9 @@ class LoopConfig:
         return int(round(self.duration / self.dt))
 
 
-def _check_disturbance(d, key: str, duration: float) -> None:
+def _check_disturbance(d, key: str, duration: float, arm: bool = True) -> None:
+    """A disturbance's time and values; its names against the arm's parameters (``arm=False``:
+    a plant object checks them itself)."""
     if not isinstance(d, Disturbance):
         raise ValueError(f"{key} must be a Disturbance, got {type(d).__name__}")
     t = check_number(f"{key}.time", d.time, low=0, low_open=True)
@@ -225,6 +279,10 @@ def _check_disturbance(d, key: str, duration: float) -> None:
         raise ValueError(f"{key}.time must be within (0, duration = {duration}), got {t}")
     if not isinstance(d.changes, dict) or not d.changes:
         raise ValueError(f"{key} must change at least one plant parameter (e.g. mass = 3.0)")
+    if not arm:
+        for name, value in d.changes.items():
+            check_number(f"{key}.{name}", value, low=-PLANT_MAX, high=PLANT_MAX)
+        return
     names = [f.name for f in fields(ArmParams)]
     for name, value in d.changes.items():
         if name not in names:
@@ -241,13 +299,23 @@ class History:
     measurement ``y``, the input ``u``, the sensor's ``valid`` flags, and the identifier's
     filtered ``yf``, ``uf`` (``y``, ``u`` themselves without the measurement filter).
 
-    Index ``pad + k - off`` holds sample k; the arm rests at 0 V and 0 rad before t = 0. The
+    Index ``pad + k - off`` holds sample k; the plant rests at 0 V and its output ``y0`` (the
+    reference at its offset) before t = 0. The
     reference is streamed ahead (the controller reads its output ``lead`` samples ahead); when a
     read would pass the end, the last ``keep`` entries move to the front and the rest is refilled,
     so the loop's memory stays a few arrays of about ``chunk`` entries however long the run.
     """
 
-    def __init__(self, reference, dt: float, spec, cutoff: float = 0.0, order: int = 3, chunk: int = 1000):
+    def __init__(
+        self,
+        reference,
+        dt: float,
+        spec,
+        cutoff: float = 0.0,
+        order: int = 3,
+        chunk: int = 1000,
+        y0: float = 0.0,
+    ):
         self.pad = spec.max_lag + 2
         self.lead = spec.lead
         self.chunk = chunk
@@ -258,6 +326,10 @@ class History:
         self.r, self.yr = np.zeros(size), np.zeros(size)
         self.r[self.pad :], self.yr[self.pad :] = self._stream.next(size - self.pad)
         self.y, self.u = np.zeros(size), np.zeros(size)
+        if reference.offset:
+            self.r[: self.pad] = self.yr[: self.pad] = reference.offset
+        if y0:
+            self.y[: self.pad] = y0
         self.valid = np.ones(size, dtype=bool)
         self._filters = None
         self.yf, self.uf = self.y, self.u
@@ -324,8 +396,14 @@ def _may_learn(config: LoopConfig, hist: History, i: int, k: int) -> bool:
     return all(hist.valid[i - j] for j in spec.y_lags)
 
 
-def run_online(config: LoopConfig, rng, *, callback=None, stop=None, log=None, observer=None) -> RunResult:
+def run_online(
+    config: LoopConfig, rng, *, plant=None, callback=None, stop=None, log=None, observer=None
+) -> RunResult:
     """Run the online identify-and-control loop (or a baseline controller through the same loop).
+
+    ``plant`` (a :class:`~genfuzzy.plant.Plant`) replaces ``config.plant``, checked as there;
+    the loop resets it (nominal parameters, initial state) before the warm start's excitation and
+    again before the run.
 
     ``rng`` (a seed or Generator) is the root of independent streams: warm start, GA, noise,
     faults. ``callback(k, n)`` is called after every sample; ``stop()`` is polled every sample and a
@@ -336,17 +414,42 @@ def run_online(config: LoopConfig, rng, *, callback=None, stop=None, log=None, o
     with the system that computed u(k) and its normalized query row; it must not change them.
     BLAS runs on :data:`LOOP_BLAS_THREADS` thread for the whole run.
     """
+    if plant is not None:
+        config = replace(config, plant=plant)
     with threadpool_limits(limits=LOOP_BLAS_THREADS, user_api="blas"):
         return _run_online(config, rng, callback, stop, log, observer)
+
+
+def _for_plant(config: LoopConfig) -> LoopConfig:
+    """The config as the loop runs it: the regressor does not wrap an output that is no angle."""
+    spec = config.identifier.regressor
+    if not spec.wrap or output_wraps(config.plant):
+        return config
+    ident = replace(config.identifier, regressor=replace(spec, wrap=False))
+    return replace(config, identifier=ident)
+
+
+def _make_plant(config: LoopConfig, rng):
+    """The plant of a run and its output y(0): the arm built from its parameters at rest, or the
+    config's plant object reset (its own random initial state from ``rng``)."""
+    if isinstance(config.plant, ArmParams):
+        arm = SingleLinkArm(
+            config.plant, config.dt, voltage_limit=config.voltage_limit, angle_bound=config.angle_bound
+        )
+        return arm, arm.output
+    plant = config.plant
+    return plant, float(plant.reset(rng.spawn(1)[0]))
 
 
 def _run_online(config: LoopConfig, rng, callback, stop, log, observer) -> RunResult:
     rng = np.random.default_rng(rng)
     warm_rng, ga_rng, noise_rng, fault_rng = rng.spawn(4)
+    config = _for_plant(config)
     started = time.perf_counter()
     dt, n = config.dt, config.n_samples
     fuzzy_ctrl = config.controller == "fuzzy"
     online, warm_info = _start_identifier(config, warm_rng, stop) if fuzzy_ctrl else (None, {})
+    plant, y0 = _make_plant(config, rng)
     hist = History(
         config.reference,
         dt,
@@ -354,9 +457,7 @@ def _run_online(config: LoopConfig, rng, callback, stop, log, observer) -> RunRe
         config.measurement_filter if fuzzy_ctrl else 0.0,
         config.measurement_filter_order,
         chunk=int(_HISTORY_CHUNK),
-    )
-    plant = SingleLinkArm(
-        config.plant, dt, voltage_limit=config.voltage_limit, angle_bound=config.angle_bound
+        y0=y0,
     )
     controller = _controller(config, online, plant)
     sensor = Sensor(

@@ -20,7 +20,7 @@ from .detect import ChangeDetector
 from .fuzzy import evaluate_linear
 from .identification import (
     Identifier,
-    excitation_data,
+    excitation_response,
     excitation_voltage,
     fit_scaling,
     identify,
@@ -89,7 +89,7 @@ def warm_start(
     spec = ident_cfg.regressor
     ex_rng, id_rng = rng.spawn(2)
     u = excitation_voltage(config.excitation, config.dt, ex_rng)
-    y = excitation_data(config.plant, config.dt, u)
+    u, y = excitation_response(config.plant, config.dt, u, ex_rng)
     k = valid_indices(y.size, spec)
     X = regressor_rows(y, u, k, spec, config.dt)
     t = regressor_targets(u, k, spec)
@@ -129,7 +129,7 @@ def reference_row_range(reference, spec, dt: float, n: int, chunk: int = 10_000)
     pad = spec.max_lag + 2
     lead = spec.lead
     stream = ReferenceStream(reference, dt)
-    seg = np.zeros(pad)  # yr_h[a0 : a0 + seg.size]; yr_h[pad + j] = yr(j)
+    seg = np.full(pad, reference.offset)  # yr_h[a0 : a0 + seg.size]; yr_h[pad + j] = yr(j)
     a0 = 0
     lo = hi = None
     for k0 in range(0, n, chunk):

@@ -39,6 +39,7 @@ __all__ = [
     "PlantDivergenceError",
     "SingleLinkArm",
     "Plant",
+    "output_wraps",
     "derivative",
     "discretize",
     "equilibrium_state",
@@ -604,15 +605,17 @@ class SingleLinkArm:
         """Time (s) since the last reset: ``sample * dt``."""
         return self.sample * self._dt
 
-    def reset(self, state: ArrayLike | None = None) -> None:
-        """Set the state (zeros by default) and clear the sample and saturation counters.
+    def reset(self, state: ArrayLike | np.random.Generator | None = None) -> float:
+        """Set the state (zeros by default) and clear the sample and saturation counters; returns
+        the angle. A random generator (the :class:`Plant` protocol's ``reset(rng)``) is taken as
+        no state: the arm starts at rest.
 
         Raises
         ------
         ValueError
             If ``state`` is not a finite array of shape (3,) or its angle exceeds ``angle_bound``.
         """
-        if state is None:
+        if state is None or isinstance(state, np.random.Generator):
             state = np.zeros(3)
         state = np.asarray(state, dtype=float)
         if state.shape != (3,):
@@ -626,6 +629,7 @@ class SingleLinkArm:
         self.saturated_samples = 0
         self.last_voltage = 0.0
         self.last_saturated = False
+        return self._theta
 
     def step(self, voltage: float) -> float:
         """Hold ``voltage`` (V) for one sample and return the angle theta (rad) at its end.
@@ -682,6 +686,21 @@ class SingleLinkArm:
         """A scheduled change of parameters (e.g. ``{"mass": 3.0}``), effective from the next step."""
         self.params = replace(self.params, **changes)
 
+    #: The output is an angle: the regressor and the tracking error wrap it.
+    wraps = True
+
+    @property
+    def input_limits(self) -> tuple[float, float]:
+        """The voltage saturation ``(-voltage_limit, voltage_limit)`` (V; infinite without one)."""
+        limit = math.inf if self._voltage_limit is None else self._voltage_limit
+        return (-limit, limit)
+
+    def inverse_input(self, theta: float, d1: float, d2: float, d3: float) -> float:
+        """Equation (1) with the parameters in force: the voltage (V) that gives the angle
+        ``theta`` (rad) its derivatives ``d1, d2, d3`` (rad/s, rad/s^2, rad/s^3)."""
+        c3, c2, c1, c0 = inverse_coefficients(theta, self._params)
+        return float(c3 * d3 + c2 * d2 + c1 * d1 + c0)
+
     def __repr__(self) -> str:
         return (
             f"SingleLinkArm(params={self._params!r}, dt={self._dt}, voltage_limit={self._voltage_limit}, "
@@ -691,12 +710,20 @@ class SingleLinkArm:
 
 @runtime_checkable
 class Plant(Protocol):
-    """What the online loop needs of a plant (:class:`SingleLinkArm` is one).
+    """What the online loop needs of a plant (:class:`SingleLinkArm` is one,
+    :class:`genfuzzy.plants.ODEPlant` another).
 
-    ``step(u)`` holds the input ``u`` for one sample of ``dt`` s and returns the true output at
+    ``reset(rng)`` restores the nominal parameters and the initial state (``rng`` for a random
+    one, may be None) and returns the output y(0); ``step(u)`` holds the input ``u`` for one
+    sample of ``dt`` s, clipped to ``input_limits = (low, high)``, and returns the true output at
     its end (raising :class:`PlantDivergenceError` if the plant diverges); ``output`` is the true
-    output now, ``last_input`` the input the last step applied (after any clipping), ``change`` a
-    scheduled change of parameters (a disturbance), ``params`` the parameters in force.
+    output now, ``last_input`` the input the last step applied (after clipping), ``change`` a
+    scheduled change of parameters (a disturbance: a mapping of parameter names to values,
+    ValueError for a bad one), ``params`` the parameters in force (a dataclass or a mapping).
+
+    Optional: ``wraps`` (True when the output is an angle; the regressor and the tracking error
+    then wrap it; False if absent) and ``inverse_input(y, dy, d2y, d3y) -> u`` (the exact-model
+    inverse, needed by the ``exact`` controller).
     """
 
     dt: float
@@ -708,6 +735,17 @@ class Plant(Protocol):
     @property
     def last_input(self) -> float: ...
 
+    @property
+    def input_limits(self) -> tuple: ...
+
+    def reset(self, rng) -> float: ...
+
     def step(self, u: float) -> float: ...
 
     def change(self, changes: dict) -> None: ...
+
+
+def output_wraps(plant) -> bool:
+    """Whether a plant's output is an angle: the arm's parameters (:class:`ArmParams`) or a plant
+    whose ``wraps`` is True; the regressor and the tracking error then wrap it."""
+    return isinstance(plant, ArmParams) or bool(getattr(plant, "wraps", False))

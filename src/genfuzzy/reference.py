@@ -51,7 +51,11 @@ class ReferenceConfig:
         seconds from the reference's own random stream (``seed``). ``csv``: a user's file with
         columns ``time, value`` (s, rad), held between rows.
     amplitude : float
-        rad, > 0.
+        rad (the plant output's unit), > 0.
+    offset : float
+        The level the reference moves about (the plant output's unit; 0 for the arm): the
+        reference input and the model output are ``offset`` plus those of the settings above,
+        and the model starts at rest at ``offset``.
     period : float
         s, > 0; also the window of the per-period tracking metrics.
     bandwidth : float
@@ -68,6 +72,9 @@ class ReferenceConfig:
 
     shape: str = setting("square", key="reference.shape", choices=REFERENCE_SHAPES, doc="reference input")
     amplitude: float = setting(1.0, key="reference.amplitude", low=0, low_open=True, high=100.0, unit="rad")
+    offset: float = setting(
+        0.0, key="reference.offset", low=-1e6, high=1e6, doc="level the reference moves about"
+    )
     period: float = setting(20.0, key="reference.period", low=0, low_open=True, high=1e6, unit="s")
     bandwidth: float = setting(2.0, key="reference.bandwidth", low=0, low_open=True, high=1e3, unit="rad/s")
     order: int = setting(3, key="reference.order", low=3, high=8, integer=True, doc="reference model order")
@@ -238,6 +245,8 @@ def reference_derivatives(config: ReferenceConfig, dt: float, n_samples: int, at
     out[:, :m] = mid[:, :m]
     if order == 3:
         out[:, 3] = mid @ A[-1] + B[-1] * rk
+    if config.offset:
+        out[:, 0] += config.offset
     return out
 
 
@@ -256,6 +265,8 @@ def reference_trajectory(config: ReferenceConfig, dt: float, n_samples: int) -> 
     r = reference_input(config, t)
     # The model starts at rest at zero, as the arm does, so the first transient is a real one.
     yr = reference_model_output(np.concatenate([[0.0], r]), dt, config.bandwidth, config.order)[1:]
+    if config.offset:
+        return r + config.offset, yr + config.offset
     return r, yr
 
 
@@ -331,6 +342,9 @@ class ReferenceStream:
     def next(self, m: int) -> tuple[np.ndarray, np.ndarray]:
         """Reference input ``r`` (m,) and model output ``yr`` (m,) of the next ``m`` samples."""
         r, states = self._advance(m)
+        offset = self.config.offset
+        if offset:
+            return r + offset, states[:, 0] + offset
         return r, states[:, 0].copy()
 
 
@@ -380,6 +394,8 @@ class DerivativeStream:
         out[:, :k] = mid[:, :k]
         if order == 3:
             out[:, 3] = mid @ self._A[-1] + self._B[-1] * rk
+        if self.config.offset:
+            out[:, 0] += self.config.offset
         self._prev_states = states[-_ALIGN:]
         self._prev_r = r[-_ALIGN:]
         return out[lead_in:]

@@ -98,14 +98,18 @@ def _empty_columns(size: int) -> dict:
     }
 
 
-def pose_angle(theta: np.ndarray, yr: np.ndarray) -> np.ndarray:
+def pose_angle(theta: np.ndarray, yr: np.ndarray, wrap: bool = True) -> np.ndarray:
     """The plant angle as a pose relative to the reference, ``yr + wrap(theta - yr)`` (rad).
 
     An arm that swung over the top and came round to the reference pose is at the reference
     (theta and theta + 2 pi are the same pose); the tracking metrics and figures use this.
+    ``wrap = False`` (an output that is not an angle: a level, a servo's position) returns
+    ``theta`` itself.
     """
     from .identification import wrap_angle
 
+    if not wrap:
+        return np.asarray(theta)
     return yr + wrap_angle(theta - yr)
 
 
@@ -117,8 +121,9 @@ class RunStats:
     unfired and flagged samples, the largest ``|theta - yr|`` (full turns) and the sample count.
     """
 
-    def __init__(self, period: float, dt: float, voltage_limit: float | None = None):
+    def __init__(self, period: float, dt: float, voltage_limit: float | None = None, wrap: bool = True):
         self.periods = metrics.PeriodSums(period, dt)
+        self.wrap = wrap
         self.voltage_limit = voltage_limit
         self.voltage: dict | None = None
         self.unfired = 0
@@ -128,7 +133,9 @@ class RunStats:
 
     @classmethod
     def for_loop(cls, config) -> RunStats:
-        return cls(config.reference.period, config.dt, config.voltage_limit)
+        from .plant import output_wraps
+
+        return cls(config.reference.period, config.dt, config.voltage_limit, output_wraps(config.plant))
 
     def add(self, columns: dict) -> None:
         """Accumulate a chunk: ``columns`` maps RunResult field names to arrays of equal length."""
@@ -136,7 +143,7 @@ class RunStats:
         if t.size == 0:
             return
         theta, yr = columns["theta"], columns["yr"]
-        self.periods.add(t, pose_angle(theta, yr) - yr)
+        self.periods.add(t, pose_angle(theta, yr, self.wrap) - yr)
         self.voltage = metrics.merge_voltage_metrics(
             self.voltage, metrics.voltage_metrics(columns["u_command"], self.voltage_limit)
         )

@@ -135,6 +135,9 @@ def _table(data: dict, name: str, allowed) -> dict:
 
 def plant_from_mapping(data: dict, key: str = "plant", base: ArmParams | None = None) -> ArmParams:
     """The :class:`ArmParams` of a ``[plant]`` table (keys checked, messages naming ``key``)."""
+    if not isinstance(data, dict):
+        raise ValueError(f"{key} must be a table of settings, got {type(data).__name__}")
+    data = {k: v for k, v in data.items() if not (k == "model" and v == ARM_MODEL)}
     names = [f.name for f in fields(ArmParams)]
     _check_keys(key, data, names)
     for name, value in data.items():
@@ -143,6 +146,30 @@ def plant_from_mapping(data: dict, key: str = "plant", base: ArmParams | None = 
         return replace(base or ArmParams(), **data)
     except ValueError as exc:
         raise ValueError(str(exc).replace("ArmParams.", f"{key}.")) from None
+
+
+#: ``plant.model`` of the arm (the default); any other value is ``"package.module:factory"``.
+ARM_MODEL = "arm"
+
+
+def _plant(data: dict, dt: float):
+    """The plant of a ``[plant]`` table: the arm's parameters, or the object ``plant.model``'s
+    factory builds from the table's other keys (``factory(dt=dt, **keys)``), so a plant of
+    one's own is named in a scenario file like the arm."""
+    table = data.get("plant", {})
+    if not isinstance(table, dict):
+        raise ValueError(f"plant must be a table of settings, got {type(table).__name__}")
+    model = table.get("model", ARM_MODEL)
+    if model == ARM_MODEL:
+        return plant_from_mapping(table, "plant")
+    from .plants import load_plant
+
+    params = {k: v for k, v in table.items() if k != "model"}
+    for name, value in params.items():
+        if isinstance(value, (int, float)):
+            check_number(f"plant.{name}", value, low=-PLANT_MAX, high=PLANT_MAX)
+    check_number("dt", dt, low=1e-4, high=1.0)
+    return load_plant(model, dt, params)
 
 
 def _ga(ga_data: dict, preset: str) -> GAConfig:
@@ -262,7 +289,7 @@ def scenario_from_mapping(data: dict, name: str = "scenario") -> Scenario:
     detect = _table(data, "detect", [f.name for f in fields(DetectConfig)])
     loop = replace(
         base,
-        plant=plant_from_mapping(data.get("plant", {}), "plant"),
+        plant=_plant(data, top.get("dt", base.dt)),
         reference=reference,
         identifier=_identifier(ident_data, data.get("ga", {}), base.identifier),
         excitation=replace(
@@ -383,6 +410,15 @@ def setting_rows() -> list[dict]:
     plant_rows = _plain_rows(ArmParams(), "plant.", plant_lim)
     for row in plant_rows:
         row["unit"], row["doc"] = _PLANT_UNITS[row["key"].split(".", 1)[1]]
+    rows.append(
+        {
+            "key": "plant.model",
+            "default": ARM_MODEL,
+            "range": "'arm' | 'package.module:factory'",
+            "unit": "",
+            "doc": "the plant; a factory's parameters are the table's other keys",
+        }
+    )
     rows += plant_rows
     rows += _rows(ReferenceConfig)
     rows.append(
