@@ -144,7 +144,8 @@ def test_arm_inverse_input_is_equation_1():
     "plant,reference,bound",
     [
         (two_tank(), ReferenceConfig(offset=0.3, amplitude=0.1, bandwidth=0.5), 1e-4),
-        (dc_motor(coulomb=0.0), ReferenceConfig(), 1e-4),
+        # an integrating plant keeps the offset of its first samples' mid-sample error
+        (dc_motor(coulomb=0.0), ReferenceConfig(), 2e-3),
         (dc_motor(), ReferenceConfig(), 2e-2),  # the Coulomb term's steep tanh at each reversal
     ],
 )
@@ -298,23 +299,20 @@ def test_plant_from_control_continuous_matches_input_output_response():
     plant = plant_from_control(sys_, 0.05, input_limits=(-1.0, 1.0))
     u = np.sin(np.arange(60) * 0.2) * 0.8
     ys = [plant.step(v) for v in u]
-    t = np.arange(61) * 0.05
-    resp = ct.input_output_response(
-        sys_,
-        t,
-        np.append(u, u[-1]),
-        X0=[0.0],
-        solve_ivp_kwargs={"rtol": 1e-11, "atol": 1e-13},
-        solve_ivp_method="RK45",
-    )
-    # input_output_response interpolates the input linearly; the exact zero-order-hold oracle:
-    exact, y = [], 0.0
+    # oracles: python-control's own simulation of each held sample, and the exact hold formula
+    x, via_control = np.zeros(1), []
     for v in u:
-        a = math.exp(-0.05 / 0.5)
-        y = a * y + (1 - a) * 2.0 * v
-        exact.append(y)
-    np.testing.assert_allclose(ys, exact, atol=1e-9)
-    assert np.max(np.abs(np.asarray(ys) - resp.outputs[1:])) < 0.05  # same plant, another hold
+        resp = ct.input_output_response(
+            sys_, [0.0, 0.05], [v, v], X0=x, return_x=True, solve_ivp_kwargs={"rtol": 1e-11, "atol": 1e-13}
+        )
+        x = resp.states[:, -1]
+        via_control.append(float(resp.outputs[-1]))
+    a = math.exp(-0.05 / 0.5)
+    exact = [0.0]
+    for v in u:
+        exact.append(a * exact[-1] + (1 - a) * 2.0 * v)
+    np.testing.assert_allclose(ys, exact[1:], atol=1e-9)
+    np.testing.assert_allclose(ys, via_control, atol=1e-8)
     plant.change({"gain": 3.0})
     assert plant.params["gain"] == 3.0 and plant.reset(None) == 0.0 and plant.params["gain"] == 2.0
     plant.step(5.0)
