@@ -71,6 +71,7 @@ def write_pages(out: Path = OUT) -> list[Path]:
         "results_choices.md": choices_page,
         "results_views.md": views_page,
         "results_memory.md": memory_page,
+        "results_plants.md": plants_page,
         "speed_bench.md": bench_page,
     }
     written = []
@@ -412,6 +413,63 @@ def compare_page() -> str:
             image(
                 "compare/compare-mass-4kg.png", "2 -> 4 kg at 60 s: every controller through the same loop."
             ),
+        ]
+    )
+
+
+def _given(table: dict, prefix: str = "") -> list[str]:
+    """A scenario file's settings as ``key = value`` (tables flattened, disturbances by number)."""
+    out = []
+    for key, value in table.items():
+        if isinstance(value, dict):
+            out += _given(value, f"{prefix}{key}.")
+        elif isinstance(value, list) and value and isinstance(value[0], dict):
+            for i, entry in enumerate(value):
+                out += _given(entry, f"{prefix}{key}[{i}].")
+        else:
+            out.append(f"`{prefix}{key} = {_toml(value)}`")
+    return out
+
+
+def plants_page() -> str:
+    data = load("plants/summary.json")
+    recorded = {k: data[k] for k in ("commit", "date", "machine")}
+    rows, given = [], []
+    for name, p in data["plants"].items():
+        fuzzy = p["fuzzy"].values()
+        n = len(p["fuzzy"])
+        rows.append(
+            [p["label"], f"fuzzy inverse ({n} seeds: median / worst)"]
+            + [med_worst([r[k] for r in fuzzy]) for k in ("rmse_nominal", "rmse_after_change", "rmse_final")]
+            + [med_worst([r["recovery_time_s"] for r in fuzzy], seconds)]
+        )
+        pid = p["pid_tuning"]
+        for ctrl, label in (
+            ("pid", f"PID tuned once (Kp {num(pid['kp'])}, Ki {num(pid['ki'])}, Kd {num(pid['kd'])})"),
+            ("exact", "exact-model inverse"),
+        ):
+            r = p[ctrl]
+            final = num(r["rmse_final"]) if r["status"] == "complete" else r["status"]
+            rows.append(
+                ["", label, num(r["rmse_nominal"]), num(r["rmse_after_change"]), final, seconds(r["recovery_time_s"])]
+            )
+        settings = [s for s in _given(p["given"]) if not s.startswith("`duration") and "disturbance" not in s]
+        change = [s for s in _given(p["given"]) if "disturbance" in s]
+        given.append(f"- {p['label']} (`{p['file']}`): " + ", ".join(settings) + "; the change: " + ", ".join(change))
+    return "\n".join(
+        [
+            provenance("plants", recorded),
+            "",
+            "RMSE in the plant's output unit (m for the tanks, rad otherwise) per 20 s reference period, "
+            "over 200 s with the change at 100 s; recovery in s ('never': not back within twice the "
+            "nominal error before the end). PID and the exact-model inverse have no random stream: one "
+            "run each.",
+            "",
+            table(["plant (change)", "controller", "RMSE nominal", "after change", "final", "recovery (s)"], rows),
+            "",
+            "What each scenario file gives (everything else is the library's default):",
+            "",
+            *given,
         ]
     )
 
