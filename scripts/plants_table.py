@@ -45,8 +45,11 @@ LABELS = {
 }
 #: Kp grid (the plant's input unit per output unit); Ki / Kp (1/s) and Kd / Kp (s).
 PID_KP = (1.0, 3.0, 10.0, 30.0, 100.0, 300.0)
-PID_KI = (0.0, 0.3, 1.0)
-PID_KD = (0.0, 0.1, 0.3)
+PID_KI = (0.0, 0.3, 1.0, 4.0)
+PID_KD = (0.0, 0.1, 0.3, 1.0)
+#: Plants whose fuzzy inverse also runs with feedback: the tuned PID's Kp and Kd (an
+#: integrating plant drifts under any feedforward error; see docs/plants.md).
+FEEDBACK_TOO = ("dc_motor",)
 KEYS = (*TRACKING_KEYS, "max_abs_voltage", "saturated_samples", "catch_samples")
 
 
@@ -99,6 +102,16 @@ def run_plant(name: str, seeds, log) -> dict:
         log(f"{name}: fuzzy seed {seed} {runs[str(seed)]} ({time.time() - t0:.0f} s)")
     out["fuzzy"] = runs
     out["fuzzy_over_seeds"] = {k: over_seeds([r[k] for r in runs.values()]) for k in KEYS}
+    if name in FEEDBACK_TOO:
+        fb = (pid["kp"], pid["kd"])
+        runs = {}
+        for seed in seeds:
+            sc = scenario.with_seed(seed)
+            sc = replace(sc, loop=replace(sc.loop, feedback_gains=fb))
+            t0 = time.time()
+            runs[str(seed)] = _metrics(sc, run_online(sc.loop, seed))
+            log(f"{name}: fuzzy+feedback seed {seed} {runs[str(seed)]} ({time.time() - t0:.0f} s)")
+        out["fuzzy_feedback"] = {"gains": {"kp": fb[0], "kd": fb[1]}, "runs": runs}
     return out
 
 
@@ -130,6 +143,14 @@ def table(summary: dict) -> str:
             + " | ".join(cell(k) for k in TRACKING_KEYS)
             + " |"
         )
+        if "fuzzy_feedback" in p:
+            fb = p["fuzzy_feedback"]
+            rows = fb["runs"].values()
+            lines.append(
+                f"| | fuzzy + feedback Kp {fb['gains']['kp']:g}, Kd {fb['gains']['kd']:g} | "
+                + " | ".join(_fmt(over_seeds([r[k] for r in rows])["median"]) for k in TRACKING_KEYS)
+                + " |"
+            )
         for ctrl in ("pid", "exact"):
             r = p[ctrl]
             label = "PID tuned once" if ctrl == "pid" else "exact inverse"
@@ -152,7 +173,8 @@ def main(argv=None) -> int:
     ).stdout.strip()
     summary.update(
         {
-            "command": "python scripts/plants_table.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+            "command": "python scripts/plants_table.py "
+            + " ".join(argv if argv is not None else sys.argv[1:]),
             "commit": commit,
             "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
             "machine": f"{platform.processor() or platform.machine()}, {platform.system()}, Python {platform.python_version()}",

@@ -8,13 +8,14 @@ import subprocess
 import sys
 import textwrap
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
 from genfuzzy.identification import ExcitationConfig, excitation_voltage
-from genfuzzy.loop import Disturbance, LoopConfig, run_online
+from genfuzzy.loop import Disturbance, LoopConfig, for_plant, run_online
 from genfuzzy.plant import ArmParams, Plant, SingleLinkArm, inverse_coefficients
 from genfuzzy.plants import (
     MotorParams,
@@ -26,7 +27,7 @@ from genfuzzy.plants import (
     two_tank,
 )
 from genfuzzy.reference import ReferenceConfig, ReferenceStream
-from genfuzzy.scenarios import scenario_from_mapping
+from genfuzzy.scenarios import load_scenario, scenario_from_mapping
 
 # A plant written from the protocol alone, in a few lines: a first-order lag tau y' = K u - y
 # integrated exactly over each sample (the module source is also written to a file for the CLI).
@@ -352,3 +353,28 @@ def test_odeplant_checks_its_settings():
     with pytest.raises(PlantDivergenceError):
         for _ in range(100):
             plant.step(0.0)
+
+
+def test_for_plant_wraps_and_catches_only_what_the_plant_says():
+    arm = LoopConfig()
+    assert for_plant(arm) is arm
+    lag = for_plant(LoopConfig(plant=Lag(), **SHORT))
+    assert lag.identifier.regressor.wrap is False and lag.catch.speed == 0.0
+    runaway = Lag()
+    runaway.wraps, runaway.runaway_rate = True, 2.5
+    cfg = for_plant(LoopConfig(plant=runaway, **SHORT))
+    assert cfg.identifier.regressor.wrap is True and cfg.catch.speed == 2.5
+
+
+@pytest.mark.parametrize("name", ["two_tank", "dc_motor", "arm_motor"])
+def test_the_example_scenario_files_run(name):
+    """Each plant's scenario file, shortened (a few warm generations, the change at 20 s)."""
+    path = Path(__file__).resolve().parents[1] / "examples" / "plants" / f"{name}.toml"
+    short = ["duration=40.0", "disturbance.0.time=20.0", "reference.period=10.0"]
+    short += ["identifier.warm_generations=3", "identifier.window=100", "excitation.duration=30.0"]
+    sc = load_scenario(path, short)
+    res = run_online(sc.loop, 0)
+    assert res.status == "complete" and res.n == 800
+    exact = run_online(replace(sc.loop, controller="exact"), 0)
+    err = exact.theta[: int(20 / 0.05)] - exact.yr[: int(20 / 0.05)]
+    assert np.sqrt(np.mean(err**2)) < 0.05 * sc.loop.reference.amplitude

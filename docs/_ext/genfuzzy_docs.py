@@ -37,6 +37,7 @@ GALLERY_ORDER = (
     "plot_seed_sweep.py",
     "plot_gym_episode.py",
     "plot_fuzzylite.py",
+    "plot_own_plant.py",
 )
 
 
@@ -435,7 +436,7 @@ def plants_page() -> str:
     data = load("plants/summary.json")
     recorded = {k: data[k] for k in ("commit", "date", "machine")}
     rows, given = [], []
-    for name, p in data["plants"].items():
+    for p in data["plants"].values():
         fuzzy = p["fuzzy"].values()
         n = len(p["fuzzy"])
         rows.append(
@@ -443,6 +444,20 @@ def plants_page() -> str:
             + [med_worst([r[k] for r in fuzzy]) for k in ("rmse_nominal", "rmse_after_change", "rmse_final")]
             + [med_worst([r["recovery_time_s"] for r in fuzzy], seconds)]
         )
+        if "fuzzy_feedback" in p:
+            fb = p["fuzzy_feedback"]
+            runs = fb["runs"].values()
+            rows.append(
+                [
+                    "",
+                    f"fuzzy + feedback Kp {num(fb['gains']['kp'])}, Kd {num(fb['gains']['kd'])} (median / worst)",
+                ]
+                + [
+                    med_worst([r[k] for r in runs])
+                    for k in ("rmse_nominal", "rmse_after_change", "rmse_final")
+                ]
+                + [med_worst([r["recovery_time_s"] for r in runs], seconds)]
+            )
         pid = p["pid_tuning"]
         for ctrl, label in (
             ("pid", f"PID tuned once (Kp {num(pid['kp'])}, Ki {num(pid['ki'])}, Kd {num(pid['kd'])})"),
@@ -451,11 +466,20 @@ def plants_page() -> str:
             r = p[ctrl]
             final = num(r["rmse_final"]) if r["status"] == "complete" else r["status"]
             rows.append(
-                ["", label, num(r["rmse_nominal"]), num(r["rmse_after_change"]), final, seconds(r["recovery_time_s"])]
+                [
+                    "",
+                    label,
+                    num(r["rmse_nominal"]),
+                    num(r["rmse_after_change"]),
+                    final,
+                    seconds(r["recovery_time_s"]),
+                ]
             )
         settings = [s for s in _given(p["given"]) if not s.startswith("`duration") and "disturbance" not in s]
         change = [s for s in _given(p["given"]) if "disturbance" in s]
-        given.append(f"- {p['label']} (`{p['file']}`): " + ", ".join(settings) + "; the change: " + ", ".join(change))
+        given.append(
+            f"- {p['label']} (`{p['file']}`): " + ", ".join(settings) + "; the change: " + ", ".join(change)
+        )
     return "\n".join(
         [
             provenance("plants", recorded),
@@ -465,7 +489,10 @@ def plants_page() -> str:
             "nominal error before the end). PID and the exact-model inverse have no random stream: one "
             "run each.",
             "",
-            table(["plant (change)", "controller", "RMSE nominal", "after change", "final", "recovery (s)"], rows),
+            table(
+                ["plant (change)", "controller", "RMSE nominal", "after change", "final", "recovery (s)"],
+                rows,
+            ),
             "",
             "What each scenario file gives (everything else is the library's default):",
             "",

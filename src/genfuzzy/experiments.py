@@ -28,7 +28,7 @@ from .identification import (
     regressor_targets,
     valid_indices,
 )
-from .loop import run_online
+from .loop import for_plant, run_online
 from .metrics import TRACKING_KEYS, seed_statistics
 from .plant import ArmParams
 from .results import SAMPLE_TIME_KEYS, RunResult
@@ -101,7 +101,7 @@ def _plant_settings(plant) -> dict:
 
 
 def settings_dict(scenario: Scenario) -> dict:
-    loop = scenario.loop
+    loop = for_plant(scenario.loop)
     ident = loop.identifier
     return _clean(
         {

@@ -28,7 +28,15 @@ from .runlog import ArrayLog
 from .sensor import SENSOR_OK, FaultConfig, Sensor
 from .settings import check_number, setting, validate
 
-__all__ = ["Disturbance", "LoopConfig", "History", "run_online", "LOOP_BLAS_THREADS", "PLANT_MAX"]
+__all__ = [
+    "Disturbance",
+    "LoopConfig",
+    "History",
+    "run_online",
+    "for_plant",
+    "LOOP_BLAS_THREADS",
+    "PLANT_MAX",
+]
 
 #: BLAS threads inside :func:`run_online`: the loop's products are small, a second thread costs
 #: more than it gives, and a run's last bits then do not depend on the machine's thread count.
@@ -420,13 +428,24 @@ def run_online(
         return _run_online(config, rng, callback, stop, log, observer)
 
 
-def _for_plant(config: LoopConfig) -> LoopConfig:
-    """The config as the loop runs it: the regressor does not wrap an output that is no angle."""
-    spec = config.identifier.regressor
-    if not spec.wrap or output_wraps(config.plant):
+def for_plant(config: LoopConfig) -> LoopConfig:
+    """The config as the loop runs it on its plant (the arm's: ``config`` itself).
+
+    For a plant object the regressor wraps the output only if it is an angle (``wraps``), and
+    the catch, the arm's brake for a runaway over the top, works only if the plant names the
+    output rate that is a runaway (``runaway_rate``, output units per second), which is then
+    the catch's speed; a level or a servo without one has no catch.
+    """
+    if isinstance(config.plant, ArmParams):
         return config
-    ident = replace(config.identifier, regressor=replace(spec, wrap=False))
-    return replace(config, identifier=ident)
+    spec = config.identifier.regressor
+    if spec.wrap and not output_wraps(config.plant):
+        config = replace(config, identifier=replace(config.identifier, regressor=replace(spec, wrap=False)))
+    rate = getattr(config.plant, "runaway_rate", None)
+    speed = 0.0 if rate is None or config.catch.speed == 0 else float(rate)
+    if speed != config.catch.speed:
+        config = replace(config, catch=replace(config.catch, speed=speed))
+    return config
 
 
 def _make_plant(config: LoopConfig, rng):
@@ -444,7 +463,7 @@ def _make_plant(config: LoopConfig, rng):
 def _run_online(config: LoopConfig, rng, callback, stop, log, observer) -> RunResult:
     rng = np.random.default_rng(rng)
     warm_rng, ga_rng, noise_rng, fault_rng = rng.spawn(4)
-    config = _for_plant(config)
+    config = for_plant(config)
     started = time.perf_counter()
     dt, n = config.dt, config.n_samples
     fuzzy_ctrl = config.controller == "fuzzy"

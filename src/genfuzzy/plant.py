@@ -722,8 +722,10 @@ class Plant(Protocol):
     ValueError for a bad one), ``params`` the parameters in force (a dataclass or a mapping).
 
     Optional: ``wraps`` (True when the output is an angle; the regressor and the tracking error
-    then wrap it; False if absent) and ``inverse_input(y, dy, d2y, d3y) -> u`` (the exact-model
-    inverse, needed by the ``exact`` controller).
+    then wrap it; False if absent), ``runaway_rate`` (the output rate of a runaway, output units
+    per second: the loop's catch brakes only a plant that names one; the arm's is the catch's
+    own ``catch.speed``) and ``inverse_input(y, dy, d2y, d3y) -> u`` (the exact-model inverse,
+    needed by the ``exact`` controller).
     """
 
     dt: float

@@ -79,6 +79,9 @@ class ODEPlant:
         Whether the output is an angle (the regressor and the tracking error wrap it).
     output_bound : float, default inf
         ``|y|`` beyond which a step raises :class:`~genfuzzy.plant.PlantDivergenceError`.
+    runaway_rate : float, optional
+        The output rate (output units/s) of a runaway; the loop's catch brakes only a plant
+        that names one (:func:`genfuzzy.loop.for_plant`).
     inverse : callable ``(y, dy, d2y, d3y, params) -> u``, optional
         The exact-model inverse on output derivatives (the ``exact`` controller); without it that
         controller is refused.
@@ -105,6 +108,7 @@ class ODEPlant:
         input_limits: tuple = (-math.inf, math.inf),
         wraps: bool = False,
         output_bound: float = math.inf,
+        runaway_rate: float | None = None,
         inverse: Callable | None = None,
         project: Callable | None = None,
         validate: Callable | None = None,
@@ -119,6 +123,8 @@ class ODEPlant:
         self.input_limits = (lo, hi)
         self.wraps = bool(wraps)
         self.output_bound = float(output_bound)
+        if runaway_rate is not None:
+            self.runaway_rate = float(check_number("runaway_rate", runaway_rate, low=0, low_open=True))
         self.substeps = int(check_number("substeps", substeps, low=1, integer=True))
         self._f, self._output, self._x0 = f, output, x0
         self._project, self._validate = project, validate
