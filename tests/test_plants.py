@@ -366,6 +366,7 @@ def test_for_plant_wraps_and_catches_only_what_the_plant_says():
     assert cfg.identifier.regressor.wrap is True and cfg.catch.speed == 2.5
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["two_tank", "dc_motor", "arm_motor"])
 def test_the_example_scenario_files_run(name):
     """Each plant's scenario file, shortened (a few warm generations, the change at 20 s)."""
