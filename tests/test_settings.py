@@ -33,7 +33,7 @@ from genfuzzy.settings import check_number
         ({"feedback_gains": (1.0,)}, r"^feedback must be a tuple of 2 gains"),
         ({"disturbances": (Disturbance(300.0, {"mass": 3.0}),)}, r"^disturbance\[0\].time must be within"),
         ({"disturbances": (Disturbance(10.0, {"mas": 3.0}),)}, r"unknown setting 'disturbance\[0\].mas'"),
-        ({"plant": 2.0}, r"^plant must be a ArmParams"),
+        ({"plant": 2.0}, r"^plant must be an ArmParams or a plant"),
     ],
 )
 def test_loop_config_rejects_bad_values_from_python(changes, match):
