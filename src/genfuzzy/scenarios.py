@@ -414,7 +414,7 @@ def setting_rows() -> list[dict]:
         {
             "key": "plant.model",
             "default": ARM_MODEL,
-            "range": "'arm' | 'package.module:factory'",
+            "range": "'arm' or 'package.module:factory'",
             "unit": "",
             "doc": "the plant; a factory's parameters are the table's other keys",
         }
@@ -425,7 +425,7 @@ def setting_rows() -> list[dict]:
         {
             "key": "identifier.preset",
             "default": "default",
-            "range": "'default' | 'paper'",
+            "range": "'default' or 'paper'",
             "unit": "",
             "doc": "",
         }
