@@ -478,7 +478,10 @@ def plants_page() -> str:
         settings = [s for s in _given(p["given"]) if not s.startswith("`duration") and "disturbance" not in s]
         change = [s for s in _given(p["given"]) if "disturbance" in s]
         given.append(
-            f"- {p['label']} (`{p['file']}`): " + ", ".join(settings) + "; the change: " + ", ".join(change)
+            f"- {p['label']}, `{p['file']}`: "
+            + (", ".join(settings) or "nothing")
+            + "; the change: "
+            + ", ".join(change)
         )
     return "\n".join(
         [
