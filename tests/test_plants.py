@@ -379,3 +379,19 @@ def test_the_example_scenario_files_run(name):
     exact = run_online(replace(sc.loop, controller="exact"), 0)
     err = exact.theta[: int(20 / 0.05)] - exact.yr[: int(20 / 0.05)]
     assert np.sqrt(np.mean(err**2)) < 0.05 * sc.loop.reference.amplitude
+
+
+def test_run_scenario_takes_a_plant():
+    from genfuzzy.experiments import run_scenario
+
+    sc = scenario_from_mapping({"duration": 12.0, "reference": {"period": 4.0, "amplitude": 0.5}})
+    sc = replace(sc, loop=replace(sc.loop, window=60, warm_generations=5, excitation=SHORT["excitation"]))
+    result, summary = run_scenario(sc, plant=Lag(tau=0.3), figures=False)
+    assert result.status == "complete" and summary["settings"]["plant"] == {
+        "model": "Lag",
+        "gain": 1.0,
+        "tau": 0.3,
+    }
+    assert (
+        summary["settings"]["catch"]["speed"] == 0.0
+    )  # the loop's own view of a plant without a runaway rate

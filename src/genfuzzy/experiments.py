@@ -12,7 +12,7 @@ import json
 import math
 import os
 import time
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
@@ -228,7 +228,15 @@ def scenario_log(scenario: Scenario, out_dir=None) -> StreamLog:
 
 
 def run_scenario(
-    scenario: Scenario, out_dir=None, *, callback=None, stop=None, figures=True, stream=True, views=False
+    scenario: Scenario,
+    out_dir=None,
+    *,
+    plant=None,
+    callback=None,
+    stop=None,
+    figures=True,
+    stream=True,
+    views=False,
 ):
     """Run one scenario; write ``<name>.csv`` and figures to ``out_dir`` if given.
 
@@ -243,8 +251,13 @@ def run_scenario(
     ``views`` (fuzzy controller only) also records the rules and their firing
     (:class:`~genfuzzy.views.RuleRecorder`) and writes :func:`view_figures`.
 
+    ``plant`` (a :class:`~genfuzzy.plant.Plant`) replaces the scenario's plant, checked as in
+    :class:`~genfuzzy.loop.LoopConfig`.
+
     Returns ``(result, summary)``.
     """
+    if plant is not None:
+        scenario = replace(scenario, loop=replace(scenario.loop, plant=plant))
     recorder = None
     if views and scenario.loop.controller == "fuzzy":
         from .views import RuleRecorder
