@@ -395,3 +395,12 @@ def test_run_scenario_takes_a_plant():
     assert (
         summary["settings"]["catch"]["speed"] == 0.0
     )  # the loop's own view of a plant without a runaway rate
+
+
+def test_library_plants_pickle_for_worker_processes():
+    import pickle
+
+    for plant in (two_tank(), dc_motor()):
+        copy_ = pickle.loads(pickle.dumps(plant))
+        assert copy_.step(5.0) == plant.step(5.0) and callable(copy_.inverse_input)
+    assert not hasattr(ODEPlant(lambda x, u, p: -x, lambda x, p: x[0], [0.0], {}, 0.05), "inverse_input")

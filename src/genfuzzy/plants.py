@@ -128,8 +128,7 @@ class ODEPlant:
         self.substeps = int(check_number("substeps", substeps, low=1, integer=True))
         self._f, self._output, self._x0 = f, output, x0
         self._project, self._validate = project, validate
-        if inverse is not None:
-            self.inverse_input = lambda y, d1, d2, d3: float(inverse(y, d1, d2, d3, self.params))
+        self._inverse = inverse
         self.model = model
         self.discrete = bool(discrete)
         if validate is not None:
@@ -149,7 +148,15 @@ class ODEPlant:
 
     @property
     def state(self) -> np.ndarray:
+        """A copy of the state, shape (n,)."""
         return self._x.copy()
+
+    def __getattr__(self, name: str):
+        # inverse_input exists only when an inverse was given (the exact controller checks for it)
+        if name == "inverse_input" and self.__dict__.get("_inverse") is not None:
+            inverse = self.__dict__["_inverse"]
+            return lambda y, d1, d2, d3: float(inverse(y, d1, d2, d3, self.params))
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
     def change(self, changes: dict) -> None:
         """Replace some parameters (e.g. ``{"outlet2": 3e-5}``), effective from the next step."""
@@ -239,6 +246,18 @@ def tank_equilibrium(level: float, p: TankParams) -> tuple[np.ndarray, float]:
     return np.array([h1, level]), q / p.pump_gain
 
 
+def _lower_level(x, p: TankParams) -> float:
+    return x[1]
+
+
+def _tank_start(p: TankParams, rng) -> np.ndarray:
+    return tank_equilibrium(p.level0, p)[0]
+
+
+def _non_negative(x, p) -> np.ndarray:
+    return np.maximum(x, 0.0)
+
+
 def _tank_inverse(y, d1, d2, d3, p: TankParams) -> float:
     """Pump voltage that makes h2 follow (y, y', y''): h1 from the lower tank's balance, then
     the upper tank's inflow (relative degree 2; d3 unused)."""
@@ -257,14 +276,14 @@ def two_tank(dt: float = 0.05, *, voltage_max: float = 12.0, **params) -> ODEPla
     check_number("plant.voltage_max", voltage_max, low=0, low_open=True, high=1e4)
     return ODEPlant(
         _tank_rates,
-        lambda x, p: x[1],
-        lambda p, rng: tank_equilibrium(p.level0, p)[0],
+        _lower_level,
+        _tank_start,
         p,
         dt,
         input_limits=(0.0, float(voltage_max)),
         output_bound=1e3,
         inverse=_tank_inverse,
-        project=lambda x, p: np.maximum(x, 0.0),
+        project=_non_negative,
         model="genfuzzy.plants:two_tank",
     )
 
@@ -303,6 +322,10 @@ def _motor_rates(x, u, p: MotorParams):
     )
 
 
+def _position(x, p: MotorParams) -> float:
+    return x[0]
+
+
 def _motor_inverse(y, d1, d2, d3, p: MotorParams) -> float:
     """V = Ra i + La di/dt + Ke omega with i = (J y'' + B y' + Fc tanh(y'/slip)) / Kt."""
     tanh = math.tanh(d1 / p.slip)
@@ -319,7 +342,7 @@ def dc_motor(dt: float = 0.05, *, voltage_max: float = 24.0, **params) -> ODEPla
     check_number("plant.voltage_max", voltage_max, low=0, low_open=True, high=1e4)
     return ODEPlant(
         _motor_rates,
-        lambda x, p: x[0],
+        _position,
         np.zeros(3),
         p,
         dt,
