@@ -443,7 +443,7 @@ STRICTLY_POSITIVE = {
     "disturbance.time",
     "disturbance.mass",
 }
-MAY_BE_NEGATIVE = {"ga.alpha_low", "ga.alpha_high"}
+MAY_BE_NEGATIVE = {"ga.alpha_low", "ga.alpha_high", "reference.offset", "excitation.center"}
 NO_UPPER_BOUND = (
     "accepted: the setting has no upper bound (STYLE rule 9 asks for the allowed range); the run then "
 )
