@@ -12,7 +12,7 @@ import json
 import math
 import os
 import time
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
@@ -28,7 +28,7 @@ from .identification import (
     regressor_targets,
     valid_indices,
 )
-from .loop import run_online
+from .loop import for_plant, run_online
 from .metrics import TRACKING_KEYS, seed_statistics
 from .plant import ArmParams
 from .results import SAMPLE_TIME_KEYS, RunResult
@@ -90,14 +90,24 @@ def pose_output(result: RunResult) -> np.ndarray:
     return pose_angle(result.theta, result.yr)
 
 
+def _plant_settings(plant) -> dict:
+    """The arm's parameters, or a plant object's model name and nominal parameters."""
+    if isinstance(plant, ArmParams):
+        return asdict(plant)
+    from .plants import plant_params
+
+    params = plant_params(getattr(plant, "nominal", plant.params))
+    return {"model": getattr(plant, "model", "") or type(plant).__name__, **params}
+
+
 def settings_dict(scenario: Scenario) -> dict:
-    loop = scenario.loop
+    loop = for_plant(scenario.loop)
     ident = loop.identifier
     return _clean(
         {
             "dt": loop.dt,
             "duration": loop.duration,
-            "plant": asdict(loop.plant),
+            "plant": _plant_settings(loop.plant),
             "disturbances": [{"time": d.time, **d.changes} for d in loop.disturbances],
             "reference": {k: v for k, v in asdict(loop.reference).items() if not k.startswith("_")},
             "identifier": {
@@ -218,7 +228,15 @@ def scenario_log(scenario: Scenario, out_dir=None) -> StreamLog:
 
 
 def run_scenario(
-    scenario: Scenario, out_dir=None, *, callback=None, stop=None, figures=True, stream=True, views=False
+    scenario: Scenario,
+    out_dir=None,
+    *,
+    plant=None,
+    callback=None,
+    stop=None,
+    figures=True,
+    stream=True,
+    views=False,
 ):
     """Run one scenario; write ``<name>.csv`` and figures to ``out_dir`` if given.
 
@@ -233,8 +251,13 @@ def run_scenario(
     ``views`` (fuzzy controller only) also records the rules and their firing
     (:class:`~genfuzzy.views.RuleRecorder`) and writes :func:`view_figures`.
 
+    ``plant`` (a :class:`~genfuzzy.plant.Plant`) replaces the scenario's plant, checked as in
+    :class:`~genfuzzy.loop.LoopConfig`.
+
     Returns ``(result, summary)``.
     """
+    if plant is not None:
+        scenario = replace(scenario, loop=replace(scenario.loop, plant=plant))
     recorder = None
     if views and scenario.loop.controller == "fuzzy":
         from .views import RuleRecorder
