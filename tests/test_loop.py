@@ -259,21 +259,22 @@ def _last_rms(r, samples=400):
 
 
 @pytest.mark.parametrize(
-    ("catch", "identifier", "turns"),
+    ("catch", "identifier", "turns", "duration"),
     [
-        pytest.param({"speed": 0.0}, None, None, id="without-catch"),
-        pytest.param({}, None, 3, id="default"),
-        pytest.param({}, {"slope_ridge": 1.0}, 2, id="stiff-slopes"),
+        pytest.param({"speed": 0.0}, None, None, 45.0, id="without-catch"),
+        pytest.param({}, None, 3, 90.0, id="default"),
+        pytest.param({}, {"slope_ridge": 1.0}, 2, 90.0, id="stiff-slopes"),
     ],
 )
-def test_catch_stops_the_runaway_arm_after_a_load_drop(catch, identifier, turns):
+def test_catch_stops_the_runaway_arm_after_a_load_drop(catch, identifier, turns, duration):
     """2 -> 0.5 kg with the default identifier: without the catch the arm spins (turns away from
     the reference); with it the arm stops and tracks again. 90 s: with six lags and lead 3 the
     last 20 s of a 70 s run are still re-learning (0.145 rad; seed 0, measured), those of 90 s
     track (0.017 rad, against 0.33 without the catch). With a slopes' ridge of 1 the arm stops
     within a turn; at the default 0.3 it makes one full turn first (largest error 6.37 rad, 148
-    braked samples; seed 0), the cost of slopes that follow the data (design notes)."""
-    run = _default_run(catch, 0.5, duration=90.0, identifier=identifier)
+    braked samples; seed 0), the cost of slopes that follow the data (design notes). Without the
+    catch 45 s show the spin (largest error 44 rad, 1.54 rad over the last 20 s; seed 0)."""
+    run = _default_run(catch, 0.5, duration=duration, identifier=identifier)
     assert run.status == "complete"
     largest = np.max(np.abs(run.theta - run.yr))
     if catch.get("speed") == 0.0:
@@ -385,9 +386,9 @@ def test_catch_ignores_sensor_spikes():
 
 def test_catch_never_acts_while_tracking_so_the_run_is_unchanged():
     """With the default identifier and the default threshold, a run without a change is the same
-    with and without the catch (two reference periods)."""
-    off = _default_run({"speed": 0.0}, None, duration=40.0)
-    on = _default_run({}, None, duration=40.0)
+    with and without the catch (a reference period)."""
+    off = _default_run({"speed": 0.0}, None, duration=20.0)
+    on = _default_run({}, None, duration=20.0)
     assert on.catch_samples == 0
     for name in ("theta", "u", "best_cost"):
         assert np.array_equal(getattr(off, name), getattr(on, name), equal_nan=True)

@@ -65,7 +65,7 @@ def test_streamed_csv_equals_the_in_memory_csv(busy_runs):
 
 def test_chunk_size_does_not_change_anything(tmp_path, busy_runs):
     sc, (mem, mem_summary), _, mem_csv, _ = busy_runs
-    for chunk in (1, 33, 601):
+    for chunk in (1, 33):  # the fixture's streamed run has one chunk larger than the run
         path = tmp_path / f"chunk{chunk}.csv"
         res = run_online(sc.loop, sc.seed, log=StreamLog(path, chunk=chunk, log_every=1))
         assert path.read_bytes() == mem_csv.read_bytes()
