@@ -122,6 +122,8 @@ def settings_dict(scenario: Scenario) -> dict:
             },
             "ga": asdict(ident.ga),
             "noise_std": loop.noise_std,
+            "encoder_counts": loop.encoder_counts,
+            "measurement_delay": loop.measurement_delay,
             "measurement_filter": loop.measurement_filter,
             "measurement_filter_order": loop.measurement_filter_order,
             "voltage_limit": loop.voltage_limit,

@@ -100,6 +100,12 @@ class LoopConfig:
     )
     excitation: ExcitationConfig = field(default_factory=ExcitationConfig)
     noise_std: float = setting(0.0, low=0, high=1.0, unit="rad", doc="measurement noise")
+    encoder_counts: int = setting(
+        0, low=0, high=10**9, integer=True, doc="encoder counts per revolution (0: ideal)"
+    )
+    measurement_delay: int = setting(
+        0, low=0, high=1000, integer=True, doc="whole samples the measurement arrives late"
+    )
     measurement_filter: float = setting(
         0.0, low=0, high=1e4, unit="rad/s", doc="low-pass of the identifier's signals (0: off)"
     )
@@ -367,6 +373,8 @@ def _run_online(config: LoopConfig, rng, callback, stop, log, observer) -> RunRe
         config.max_invalid_samples,
         noise_rng,
         fault_rng,
+        encoder_counts=config.encoder_counts,
+        delay=config.measurement_delay,
     )
     schedule = sorted(config.disturbances, key=lambda d: d.time)
     next_change = 0

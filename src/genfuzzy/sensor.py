@@ -1,4 +1,9 @@
-"""The sensor: measurement noise, injected faults and the measurement guard.
+"""The sensor: an encoder's quantization, measurement noise and delay, injected faults and the
+measurement guard.
+
+The measured angle is ``theta`` plus white noise (``noise_std`` rad), rounded to the encoder's
+step ``2 pi / encoder_counts`` rad (0 counts: ideal), and read ``measurement_delay`` whole
+samples late (the arm rests, measured as at sample 0, before the first reading arrives).
 
 The guard replaces a lost (non-finite), rejected (a jump larger than ``max_jump``) or stuck
 measurement by the last good one and flags its sample, so the record stays continuous while no
@@ -15,10 +20,19 @@ import numpy as np
 
 from .settings import setting, validate
 
-__all__ = ["FaultConfig", "Sensor", "SENSOR_OK", "SENSOR_DROPPED", "SENSOR_SPIKE", "SENSOR_STUCK"]
+__all__ = ["FaultConfig", "Sensor", "quantize", "SENSOR_OK", "SENSOR_DROPPED", "SENSOR_SPIKE", "SENSOR_STUCK"]
 
 #: Sensor flags per sample (:class:`~genfuzzy.results.RunResult` ``sensor``).
 SENSOR_OK, SENSOR_DROPPED, SENSOR_SPIKE, SENSOR_STUCK = 0, 1, 2, 3
+
+
+def quantize(theta, counts: int):
+    """The angle (rad) an encoder of ``counts`` counts per revolution reads: ``theta`` rounded to
+    the nearest multiple of its step ``2 pi / counts`` (``counts = 0``: ``theta`` itself)."""
+    if counts <= 0:
+        return theta
+    step = 2.0 * math.pi / counts
+    return np.round(np.asarray(theta) / step) * step if np.ndim(theta) else round(theta / step) * step
 
 
 @dataclass(frozen=True)
@@ -47,7 +61,8 @@ class FaultConfig:
 
 
 class Sensor:
-    """Measures the true output ``theta`` (rad): noise, faults, then the guard.
+    """Measures the true output ``theta`` (rad): noise, the encoder, the delay, faults, then the
+    guard.
 
     ``measure`` returns the value to record and its flag; after more than ``max_invalid``
     invalid samples in a row :attr:`failed` holds the reason and the run should stop.
@@ -62,8 +77,13 @@ class Sensor:
         max_invalid: int,
         noise_rng: np.random.Generator,
         fault_rng: np.random.Generator,
+        encoder_counts: int = 0,
+        delay: int = 0,
     ):
         self.noise_std = noise_std
+        self.encoder_counts = encoder_counts
+        self.delay = delay
+        self._queue = None  # the last ``delay`` readings, oldest first (filled at sample 0)
         self.faults = faults
         self.max_jump = max_jump
         self.stuck_samples = stuck_samples
@@ -79,8 +99,21 @@ class Sensor:
         self._repeat_run = 0
         self.failed = ""
 
-    def _raw(self, theta: float, tk: float) -> float:
+    def _read(self, theta: float) -> float:
+        """The noisy, quantized reading of ``theta`` taken now, ``delay`` samples before it is
+        delivered."""
         y = theta + (self.noise_rng.normal(0.0, self.noise_std) if self.noise_std > 0 else 0.0)
+        if self.encoder_counts:
+            y = quantize(y, self.encoder_counts)
+        if not self.delay:
+            return y
+        if self._queue is None:
+            self._queue = [y] * self.delay
+        self._queue.append(y)
+        return self._queue.pop(0)
+
+    def _raw(self, theta: float, tk: float) -> float:
+        y = self._read(theta)
         faults = self.faults
         if faults.active:
             draw = self.fault_rng.random(2)
