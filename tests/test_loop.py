@@ -429,8 +429,11 @@ def test_feedback_is_off_by_default_and_in_the_paper_preset_and_reaches_compare(
         "frozen": (0.0, 1.0),
         "pid": (0.0, 1.0),  # not read by the PID controller
         "exact-inverse": (0.0, 1.0),
+        "adaptive-physics": (0.0, 1.0),
+        "adaptive-linear": (0.0, 1.0),
     }
     assert runs[(3.0, "exact-inverse")].loop.controller == "exact"
+    assert runs[(3.0, "adaptive-physics")].loop.controller == "adaptive-physics"
     plain = compare_scenarios(quick=True, masses=(3.0,))
     assert all(sc.loop.feedback_gains == (0.0, 0.0) for sc in plain.values())
 

@@ -2,8 +2,10 @@
 
 A controller's :meth:`voltage` gives u(k) (V) at history index ``i`` of sample ``k`` from the
 loop's histories (:class:`~genfuzzy.loop.History`): the fuzzy inverse (the paper's controller,
-a copy of the online identifier's best chromosome), a PID baseline and the exact-model inverse
-(equation (1) with the true parameters, an upper bound).
+a copy of the online identifier's best chromosome), a PID baseline, the exact-model inverse
+(equation (1) with the true parameters, an upper bound) and two indirect adaptive inverses by
+recursive least squares: on equation (1)'s own basis (the structure known, not the parameters)
+and on genfuzzy's regressor rows (the linear special case of the fuzzy model).
 """
 
 from __future__ import annotations
@@ -12,12 +14,34 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .identification import query_rows
+from .identification import (
+    RegressorSpec,
+    excitation_data,
+    excitation_voltage,
+    query_rows,
+    regressor_rows,
+    regressor_targets,
+    valid_indices,
+)
 from .plant import inverse_coefficients
 from .reference import DerivativeStream
 from .settings import setting, validate
 
-__all__ = ["CatchConfig", "Catch", "FuzzyInverse", "PID", "ExactInverse", "feedback"]
+__all__ = [
+    "CatchConfig",
+    "Catch",
+    "FuzzyInverse",
+    "PID",
+    "ExactInverse",
+    "AdaptiveInverse",
+    "RecursiveLeastSquares",
+    "physics_basis",
+    "PHYSICS_REGRESSOR",
+    "linear_basis",
+    "excitation_rows",
+    "ADAPTIVE_BASES",
+    "feedback",
+]
 
 
 @dataclass(frozen=True)
@@ -163,3 +187,98 @@ class ExactInverse:
         c3, c2, c1, c0 = inverse_coefficients(th, self.plant.params)
         u = float(c3 * d3 + c2 * d2 + c1 * d1 + c0)
         return u + feedback(self.gains, hist, i, k, self.dt)
+
+
+class RecursiveLeastSquares:
+    """Recursive least squares with exponential forgetting ``lam`` in (0, 1].
+
+    After rows phi_1..phi_n (each ``(p,)``) and targets t_1..t_n, :attr:`theta` minimizes
+    ``sum_k lam^(n-k) (t_k - phi_k . theta)^2 + lam^n (theta - theta0)' P0^-1 (theta - theta0)``
+    with ``P0 = p0 I``: the weighted least squares of the rows, a row of age a weighing lam^a.
+    """
+
+    def __init__(self, n: int, lam: float, p0: float = 1e6, theta0=None):
+        self.lam = lam
+        self.theta = np.zeros(n) if theta0 is None else np.array(theta0, dtype=float)
+        self.P = np.eye(n) * p0
+
+    def update(self, phi: np.ndarray, target: float) -> None:
+        P, lam = self.P, self.lam
+        p_phi = P @ phi
+        gain = p_phi / (lam + phi @ p_phi)
+        self.theta = self.theta + gain * (target - phi @ self.theta)
+        P = (P - np.outer(gain, p_phi)) / lam
+        self.P = 0.5 * (P + P.T)
+
+
+#: The rows of the physics basis: the angle and its first three backward differences, each
+#: divided by dt^order, with lead 2: the third difference at k is centered at k - 1.5, the middle
+#: of the hold of u(k - 2), the target.
+PHYSICS_REGRESSOR = RegressorSpec((0, 1, 2, 3), (), "differences", wrap=False, lead=2)
+
+
+def physics_basis(rows: np.ndarray) -> np.ndarray:
+    """Equation (1)'s basis ``(..., 5)`` of :data:`PHYSICS_REGRESSOR` rows ``(..., 4)``: the
+    third, second and first derivative of the angle, cos(theta) times the first, and sin(theta).
+    The voltage is linear in them, with the coefficients C3, C2, the two parts of C1 and C0 of
+    :func:`genfuzzy.plant.inverse_coefficients`."""
+    rows = np.asarray(rows, dtype=float)
+    th, d1, d2, d3 = rows[..., 0], rows[..., 1], rows[..., 2], rows[..., 3]
+    return np.stack([d3, d2, d1, np.cos(th) * d1, np.sin(th)], axis=-1)
+
+
+def linear_basis(rows: np.ndarray) -> np.ndarray:
+    """The regressor row itself and a constant 1 ``(..., n_inputs + 1)``: an affine model, the
+    one-rule linear special case of the fuzzy model."""
+    rows = np.asarray(rows, dtype=float)
+    return np.concatenate([rows, np.ones(rows.shape[:-1] + (1,))], axis=-1)
+
+
+#: The adaptive controllers: name -> (basis of a row, the rows' spec; None: the identifier's).
+ADAPTIVE_BASES = {
+    "adaptive-physics": (physics_basis, PHYSICS_REGRESSOR),
+    "adaptive-linear": (linear_basis, None),
+}
+
+
+class AdaptiveInverse:
+    """An indirect adaptive inverse: recursive least squares (:class:`RecursiveLeastSquares`) of
+    the voltage u(k - lead) on ``basis`` of the identifier's regressor row, and the controller
+    applying the current estimate at the query row (equation 12), plus the feedback term.
+
+    It starts from the same excitation data as genfuzzy's warm start (the rows ``X0``, ``t0``
+    run through the recursion), learns from the rows the fuzzy identifier takes, and forgets
+    with ``lam`` per sample.
+    """
+
+    def __init__(self, basis, spec, dt: float, lam: float, feedback_gains: tuple, X0, t0):
+        self.basis = basis
+        self.spec = spec
+        self.dt = dt
+        self.gains = feedback_gains
+        phi = basis(X0)
+        self.rls = RecursiveLeastSquares(phi.shape[1], lam)
+        for row, target in zip(phi, t0, strict=True):
+            self.rls.update(row, float(target))
+        self.catch = Catch(CatchConfig(speed=0.0), dt)  # no catch (the loop counts its samples)
+        self.unfired = False
+
+    def learn(self, yf: np.ndarray, uf: np.ndarray, i: int) -> None:
+        """Take the row of history index ``i`` from the identifier's histories ``yf``, ``uf``."""
+        row = regressor_rows(yf, uf, i, self.spec, self.dt)
+        self.rls.update(self.basis(row), float(regressor_targets(uf, i, self.spec)))
+
+    def voltage(self, k: int, i: int, hist) -> float:
+        phi = self.basis(query_rows(hist.yr, hist.u, i, self.spec, self.dt))
+        return float(phi @ self.rls.theta) + feedback(self.gains, hist, i, k, self.dt)
+
+
+def excitation_rows(config, rng: np.random.Generator, spec) -> tuple:
+    """The warm start's excitation rows of ``spec`` and their targets in physical units: the
+    signal :func:`genfuzzy.online.warm_start` draws from the same ``rng``."""
+    dt = config.dt
+    ex_rng, _ = rng.spawn(2)
+    u = excitation_voltage(config.excitation, dt, ex_rng)
+    y = excitation_data(config.plant, dt, u)
+    k = valid_indices(y.size, spec)
+    return regressor_rows(y, u, k, spec, dt), regressor_targets(u, k, spec)

@@ -16,7 +16,15 @@ from dataclasses import dataclass, field, fields, replace
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from .control import PID, CatchConfig, ExactInverse, FuzzyInverse
+from .control import (
+    ADAPTIVE_BASES,
+    PID,
+    AdaptiveInverse,
+    CatchConfig,
+    ExactInverse,
+    FuzzyInverse,
+    excitation_rows,
+)
 from .detect import DetectConfig
 from .identification import ExcitationConfig, IdentifierConfig
 from .online import OnlineIdentifier, reference_row_range, warm_start
@@ -34,7 +42,7 @@ __all__ = ["Disturbance", "LoopConfig", "History", "run_online", "LOOP_BLAS_THRE
 LOOP_BLAS_THREADS = 1
 #: Largest value accepted for any plant parameter (SI units): beyond it nothing physical is left.
 PLANT_MAX = 1e6
-CONTROLLERS = ("fuzzy", "pid", "exact")
+CONTROLLERS = ("fuzzy", "pid", "exact", *ADAPTIVE_BASES)
 #: Samples between two shifts of the loop's rolling histories (and reference rows streamed per
 #: shift); the loop's memory is a few arrays of about this length, whatever the run's length.
 _HISTORY_CHUNK = 1000
@@ -113,7 +121,9 @@ class LoopConfig:
     voltage_limit: float | None = setting(
         None, low=0, low_open=True, high=1e4, allow_none=True, unit="V", doc="input saturation"
     )
-    controller: str = setting("fuzzy", choices=CONTROLLERS, doc="fuzzy inverse, PID or exact inverse")
+    controller: str = setting(
+        "fuzzy", choices=CONTROLLERS, doc="fuzzy inverse, PID, exact inverse or an adaptive inverse"
+    )
     pid_gains: tuple = (5.0, 20.0, 5.0)
     feedback_gains: tuple = (0.0, 0.0)
     catch: CatchConfig = field(default_factory=CatchConfig)
@@ -311,20 +321,28 @@ def _start_identifier(config: LoopConfig, rng, stop):
     return OnlineIdentifier(config, ident, Xe, te), info
 
 
-def _controller(config: LoopConfig, online, plant):
+def _controller(config: LoopConfig, online, plant, warm_rng):
     if config.controller == "fuzzy":
         return FuzzyInverse(online, config.feedback_gains, config.catch, config.dt)
     if config.controller == "pid":
         return PID(config.pid_gains, config.dt)
+    if config.controller in ADAPTIVE_BASES:
+        # the fuzzy identifier's memory: its forgetting time, else its window's length
+        f = config.forgetting
+        lam = math.exp(-config.dt / f) if f > 0 else 1.0 - 1.0 / config.window
+        basis, spec = ADAPTIVE_BASES[config.controller]
+        spec = spec or config.identifier.regressor
+        X0, t0 = excitation_rows(config, warm_rng, spec)
+        return AdaptiveInverse(basis, spec, config.dt, lam, config.feedback_gains, X0, t0)
     return ExactInverse(
         plant, config.reference, config.dt, config.n_samples, config.feedback_gains, chunk=int(_HISTORY_CHUNK)
     )
 
 
-def _may_learn(config: LoopConfig, hist: History, i: int, k: int) -> bool:
-    """Whether sample ``k``'s row may enter the window: online learning on, a full row and every
-    lag valid."""
-    spec = config.identifier.regressor
+def _may_learn(config: LoopConfig, hist: History, i: int, k: int, spec=None) -> bool:
+    """Whether sample ``k``'s row (of ``spec``, the identifier's by default) may enter the
+    window: online learning on, a full row and every lag valid."""
+    spec = spec or config.identifier.regressor
     if config.generations_per_sample <= 0 or k < spec.first_row + 1:
         return False
     return all(hist.valid[i - j] for j in spec.y_lags)
@@ -352,19 +370,25 @@ def _run_online(config: LoopConfig, rng, callback, stop, log, observer) -> RunRe
     started = time.perf_counter()
     dt, n = config.dt, config.n_samples
     fuzzy_ctrl = config.controller == "fuzzy"
+    adaptive = config.controller in ADAPTIVE_BASES
     online, warm_info = _start_identifier(config, warm_rng, stop) if fuzzy_ctrl else (None, {})
+    spec = config.identifier.regressor
+    if adaptive and ADAPTIVE_BASES[config.controller][1] is not None:  # rows of its own
+        own = ADAPTIVE_BASES[config.controller][1]
+        lags = tuple(range(max(spec.max_lag, own.max_lag) + 1))
+        spec = replace(spec, y_lags=lags, u_lags=(), coordinates="lags", lead=max(spec.lead, own.lead))
     hist = History(
         config.reference,
         dt,
-        config.identifier.regressor,
-        config.measurement_filter if fuzzy_ctrl else 0.0,
+        spec,
+        config.measurement_filter if fuzzy_ctrl or adaptive else 0.0,
         config.measurement_filter_order,
         chunk=int(_HISTORY_CHUNK),
     )
     plant = SingleLinkArm(
         config.plant, dt, voltage_limit=config.voltage_limit, angle_bound=config.angle_bound
     )
-    controller = _controller(config, online, plant)
+    controller = _controller(config, online, plant, warm_rng)
     sensor = Sensor(
         config.noise_std,
         config.faults,
@@ -412,6 +436,8 @@ def _run_online(config: LoopConfig, rng, callback, stop, log, observer) -> RunRe
                 if online.learn(hist.yf, hist.uf, i, k, ga_rng) and observer is not None:
                     system = online.ident.best_system()
                 cols["best_cost"][k] = online.ident.state.best_cost
+        elif adaptive and _may_learn(config, hist, i, k, controller.spec):
+            controller.learn(hist.yf, hist.uf, i)
         u_cmd = controller.voltage(k, i, hist)
         if online is not None:
             cols["unfired"][k] = controller.unfired

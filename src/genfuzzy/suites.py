@@ -53,6 +53,8 @@ CONTROLLER_VARIANTS = {
     "frozen": {"identifier": {"generations_per_sample": 0}},
     "pid": {"controller": "pid"},
     "exact-inverse": {"controller": "exact"},  # with genfuzzy's feedback term, if one is set
+    "adaptive-physics": {"controller": "adaptive-physics"},
+    "adaptive-linear": {"controller": "adaptive-linear"},
 }
 
 
@@ -60,9 +62,11 @@ def compare_scenarios(quick: bool = False, base: dict | None = None, masses=(3.0
     """Baselines through the same loop, scenarios and metrics: (mass, variant) -> Scenario.
 
     Variants: genfuzzy's default, the paper's exact configuration, the frozen identifier (no
-    online learning), a PID controller tuned once at 2 kg, and the exact-model inverse (equation
+    online learning), a PID controller tuned once at 2 kg, the exact-model inverse (equation
     1 with the true parameters at every sample: an upper bound for any inverse controller; with
-    the same feedback term as genfuzzy's when ``base`` sets one, so the bound stays like for like).
+    the same feedback term as genfuzzy's when ``base`` sets one, so the bound stays like for like),
+    and the two adaptive inverses by recursive least squares (equation (1)'s basis, genfuzzy's
+    rows), through the same sensor and feedback term.
     """
     out = {}
     for mass in masses:
