@@ -222,6 +222,35 @@ def test_suite_verdicts_have_reasons():
     assert not passed and "never recovered" in why and "0.2" in why
     diverged = {"status": "diverged", "reason": "plant diverged at sample 9", "rmse_final": None}
     assert suite_verdict("noise-0.005", diverged, sc) == (False, "run diverged: plant diverged at sample 9")
+    high = {**ok, "rmse_nominal": 0.04}
+    assert suite_verdict("noise-0.005", high, sc) == (False, "nominal RMSE 0.04 rad > 0.03 rad")
+    for case in ("encoder-1024", "delay-1"):  # a real sensor: the same targets as noise
+        sensor = suite_scenarios(quick=True, cases=[case])[case]
+        assert suite_verdict(case, ok, sensor) == (True, "ok")
+    ideal = suite_scenarios(quick=True, cases=["mass-5kg"])["mass-5kg"]
+    assert suite_verdict("mass-5kg", high, ideal) == (False, "final RMSE 0.04 rad > 0.03 rad")
+
+
+def test_suite_runs_every_case_at_the_controller_defaults():
+    """Only the plant, the sensor, the reference, dt, the duration and the changes vary."""
+    from genfuzzy.suites import SUITE_CASES
+
+    allowed = {
+        "disturbance",
+        "duration",
+        "dt",
+        "reference",
+        "noise_std",
+        "encoder_counts",
+        "measurement_delay",
+    }
+    assert all(set(case) <= allowed for case in SUITE_CASES.values())
+    sensors = {
+        name
+        for name, case in SUITE_CASES.items()
+        if set(case) & {"noise_std", "encoder_counts", "measurement_delay"}
+    }
+    assert sensors == {"noise-0.001", "noise-0.002", "noise-0.005", "encoder-1024", "encoder-4096", "delay-1"}
 
 
 #: [start (s), RMSE (rad)] per 20 s period of a run with a change at 60 s and nominal 0.01: above

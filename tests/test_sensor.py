@@ -7,6 +7,7 @@ import pytest
 
 from genfuzzy.experiments import summarize_run
 from genfuzzy.loop import run_online
+from genfuzzy.noise import CALIBRATION_NOISE, CUTOFF_AT_CALIBRATION, NOISE_FLOOR, estimate_noise, noise_cutoff
 from genfuzzy.scenarios import scenario_from_mapping
 from genfuzzy.sensor import FaultConfig, Sensor, quantize
 
@@ -89,3 +90,90 @@ def test_ideal_sensor_at_the_defaults_is_theta_plus_noise():
 def test_sensor_settings_are_validated(key, value, match):
     with pytest.raises(ValueError, match=match):
         scenario_from_mapping({**TINY, key: value}, "t")
+
+
+# ----------------------------------------------------------------------- the noise and its filter
+@pytest.mark.parametrize("sigma", [0.001, 0.005])
+def test_estimate_noise_finds_white_noise_on_a_smooth_motion(sigma):
+    t = np.arange(2000) * 0.05
+    smooth = np.sin(0.5 * t) + 0.3 * np.sin(1.3 * t)
+    noise = np.random.default_rng(0).normal(0.0, sigma, t.size)
+    assert estimate_noise(smooth + noise) == pytest.approx(sigma, rel=0.05)
+    assert estimate_noise(smooth) < 1e-3 * sigma  # the motion's own fifth difference
+
+
+def test_estimate_noise_of_a_moving_encoder_is_its_quantization():
+    """Uniform quantization error of step q has standard deviation q / sqrt(12). The fifth
+    difference of uniform errors has lighter tails than a normal variable's, so the median reads
+    it up to a third high (the cutoff, as the power 2/11 of it, moves by 5 %)."""
+    t = np.arange(2000) * 0.05
+    theta = 3.0 * np.sin(0.2 * t) + 0.01 * t
+    q = 2 * math.pi / 1024
+    ratio = estimate_noise(quantize(theta, 1024)) / (q / math.sqrt(12))
+    assert 0.9 < ratio < 1.35
+
+
+def test_estimate_noise_leaves_out_differences_over_invalid_samples():
+    y = np.random.default_rng(1).normal(0.0, 0.002, 300)
+    valid = np.ones(300, dtype=bool)
+    y_bad = y.copy()
+    y_bad[100:140] = 5.0  # a fault held for 40 samples
+    valid[100:140] = False
+    assert estimate_noise(y_bad, valid=valid) == pytest.approx(estimate_noise(np.r_[y[:100]]), rel=0.3)
+    kept = np.r_[np.diff(y[:100], 5), np.diff(y[140:], 5)]
+    oracle = np.median(np.abs(kept)) / 0.6744897501960817 / math.sqrt(252)
+    assert estimate_noise(y_bad, valid=valid) == pytest.approx(oracle, rel=1e-12)
+
+
+def test_noise_cutoff_holds_the_highest_derivative_noise():
+    """sigma * a^(m + 1/2) is constant above the floor, at the calibration point's value."""
+    m = 5
+    level = CALIBRATION_NOISE * CUTOFF_AT_CALIBRATION ** (m + 0.5)
+    for sigma in (2e-5, 0.0004, 0.002, 0.005, 0.03):
+        assert sigma * noise_cutoff(sigma, m) ** (m + 0.5) == pytest.approx(level, rel=1e-12)
+    assert noise_cutoff(CALIBRATION_NOISE, 3) == pytest.approx(CUTOFF_AT_CALIBRATION)
+    assert noise_cutoff(0.5 * NOISE_FLOOR, m) == 0.0
+    assert noise_cutoff(0.0, m) == 0.0
+
+
+FUZZY = {
+    "duration": 8.0,
+    "reference": {"period": 4.0},
+    "identifier": {"window": 40, "warm_generations": 3},
+    "excitation": {"duration": 10.0},
+}
+
+
+def test_the_loop_filters_a_noisy_sensor_and_not_an_ideal_one():
+    ideal = run_online(scenario_from_mapping(FUZZY, "t").loop, 0)
+    off = run_online(scenario_from_mapping({**FUZZY, "measurement_filter": 0.0}, "t").loop, 0)
+    assert ideal.warm_start["sensor_noise"]["measurement_filter"] == 0.0
+    assert np.array_equal(ideal.u, off.u)  # no noise: the unfiltered run, bit for bit
+    noisy = run_online(scenario_from_mapping({**FUZZY, "noise_std": 0.003}, "t").loop, 0)
+    found = noisy.warm_start["sensor_noise"]
+    assert found["noise_estimate"] == pytest.approx(0.003, rel=0.3)
+    assert found["measurement_filter"] == pytest.approx(noise_cutoff(found["noise_estimate"], 5))
+    fixed = run_online(
+        scenario_from_mapping({**FUZZY, "noise_std": 0.003, "measurement_filter": 5.0}, "t").loop, 0
+    )
+    assert "sensor_noise" not in fixed.warm_start
+
+
+def test_history_start_filter_is_the_filter_run_from_the_start():
+    from genfuzzy.identification import DEFAULT_REGRESSOR
+    from genfuzzy.loop import History
+    from genfuzzy.reference import LowPassFilter, ReferenceConfig
+
+    rng = np.random.default_rng(2)
+    y, u = rng.normal(size=30), rng.normal(size=30)
+    late = History(ReferenceConfig(), 0.05, DEFAULT_REGRESSOR)
+    for k in range(30):
+        i = late.index(k)
+        late.record_y(i, y[k])
+        if k == 20:
+            late.start_filter(7.0, 4, 0.05, i)
+        late.record_u(i, u[k])
+    fy, fu = LowPassFilter(7.0, 4, 0.05), LowPassFilter(7.0, 4, 0.05)
+    p = late.pad
+    assert np.allclose(late.yf[p : p + 30], fy.apply(y), rtol=0, atol=1e-14)
+    assert np.allclose(late.uf[p : p + 30], fu.apply(u), rtol=0, atol=1e-14)

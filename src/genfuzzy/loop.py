@@ -9,6 +9,7 @@ The baselines (PID, the exact-model inverse) run through the same loop, scenario
 
 from __future__ import annotations
 
+import copy
 import math
 import time
 from dataclasses import dataclass, field, fields, replace
@@ -25,8 +26,9 @@ from .control import (
     FuzzyInverse,
     excitation_rows,
 )
-from .detect import DetectConfig
+from .detect import ChangeDetector, DetectConfig
 from .identification import ExcitationConfig, IdentifierConfig
+from .noise import NOISE_SAMPLES, estimate_noise, noise_cutoff
 from .online import OnlineIdentifier, reference_row_range, warm_start
 from .plant import DEFAULT_SUBSTEPS, ArmParams, PlantDivergenceError, SingleLinkArm
 from .reference import LowPassFilter, ReferenceConfig, ReferenceStream
@@ -114,10 +116,15 @@ class LoopConfig:
     measurement_delay: int = setting(
         0, low=0, high=1000, integer=True, doc="whole samples the measurement arrives late"
     )
-    measurement_filter: float = setting(
-        0.0, low=0, high=1e4, unit="rad/s", doc="low-pass of the identifier's signals (0: off)"
+    measurement_filter: float | None = setting(
+        None,
+        low=0,
+        high=1e4,
+        allow_none=True,
+        unit="rad/s",
+        doc="low-pass of the identifier's signals (0: off; unset: from the measured noise)",
     )
-    measurement_filter_order: int = setting(3, low=1, high=8, integer=True, doc="its order")
+    measurement_filter_order: int = setting(5, low=1, high=8, integer=True, doc="its order")
     voltage_limit: float | None = setting(
         None, low=0, low_open=True, high=1e4, allow_none=True, unit="V", doc="input saturation"
     )
@@ -297,6 +304,16 @@ class History:
             i -= chunk
         return i
 
+    def start_filter(self, cutoff: float, order: int, dt: float, i: int) -> None:
+        """Switch the filter on at history index ``i`` (its angle recorded, not its voltage),
+        filtering the samples so far from rest as if it had run from the start."""
+        if self.off:
+            raise ValueError("the measurement filter must start within the first history chunk")
+        self._filters = (LowPassFilter(cutoff, order, dt), LowPassFilter(cutoff, order, dt))
+        self.yf, self.uf = np.zeros(self.size), np.zeros(self.size)
+        self.yf[self.pad : i + 1] = self._filters[0].apply(self.y[self.pad : i + 1])
+        self.uf[self.pad : i] = self._filters[1].apply(self.u[self.pad : i])
+
     def record_y(self, i: int, y: float) -> None:
         self.y[i] = y
         if self._filters:
@@ -337,6 +354,36 @@ def _controller(config: LoopConfig, online, plant, warm_rng):
     return ExactInverse(
         plant, config.reference, config.dt, config.n_samples, config.feedback_gains, chunk=int(_HISTORY_CHUNK)
     )
+
+
+class _NoiseProbe:
+    """The measurement filter chosen from the measured noise (``measurement_filter`` unset):
+    the learner (the online identifier, or an adaptive controller) is copied before it learns;
+    after :data:`~genfuzzy.noise.NOISE_SAMPLES` samples :meth:`decide` estimates the noise
+    (:func:`~genfuzzy.noise.estimate_noise`); if it calls for a filter, the histories are
+    filtered from the start and the learner restarts from its copy, so no noisy row stays in
+    its memory. Without noise nothing changes: the run is the unfiltered one, bit for bit."""
+
+    def __init__(self, config: LoopConfig, learner, rows_spec):
+        self.pending = config.measurement_filter is None and learner is not None
+        self.saved = copy.deepcopy(learner) if self.pending else None
+        self.order = max(rows_spec.y_lags)
+        self.info = {}
+
+    def decide(self, config: LoopConfig, hist: History, i: int):
+        """The restarted learner if the filter starts now, else None."""
+        self.pending = False
+        start = hist.pad
+        sigma = estimate_noise(hist.y[start : i + 1], valid=hist.valid[start : i + 1])
+        cutoff = noise_cutoff(sigma, self.order)
+        self.info = {"noise_estimate": sigma, "measurement_filter": cutoff}
+        if cutoff <= 0:
+            return None
+        hist.start_filter(cutoff, config.measurement_filter_order, config.dt, i)
+        learner = self.saved
+        if hasattr(learner, "detector"):
+            learner.detector = ChangeDetector(config.detect, config.dt, filtered=True)
+        return learner
 
 
 def _may_learn(config: LoopConfig, hist: History, i: int, k: int, spec=None) -> bool:
@@ -381,7 +428,7 @@ def _run_online(config: LoopConfig, rng, callback, stop, log, observer) -> RunRe
         config.reference,
         dt,
         spec,
-        config.measurement_filter if fuzzy_ctrl or adaptive else 0.0,
+        (config.measurement_filter or 0.0) if fuzzy_ctrl or adaptive else 0.0,
         config.measurement_filter_order,
         chunk=int(_HISTORY_CHUNK),
     )
@@ -400,6 +447,8 @@ def _run_online(config: LoopConfig, rng, callback, stop, log, observer) -> RunRe
         encoder_counts=config.encoder_counts,
         delay=config.measurement_delay,
     )
+    rows_spec = controller.spec if adaptive else config.identifier.regressor
+    probe = _NoiseProbe(config, online if fuzzy_ctrl else controller if adaptive else None, rows_spec)
     schedule = sorted(config.disturbances, key=lambda d: d.time)
     next_change = 0
     log = ArrayLog() if log is None else log
@@ -431,6 +480,13 @@ def _run_online(config: LoopConfig, rng, callback, stop, log, observer) -> RunRe
                 status, status_sample, reason = "sensor_fault", k, sensor.failed
                 break
         hist.record_y(i, y)
+        if probe.pending and k + 1 >= NOISE_SAMPLES:
+            restarted = probe.decide(config, hist, i)
+            warm_info["sensor_noise"] = probe.info
+            if restarted is not None and online is not None:
+                online = controller.online = restarted
+            elif restarted is not None:
+                controller = restarted
         if online is not None:
             if _may_learn(config, hist, i, k):
                 if online.learn(hist.yf, hist.uf, i, k, ga_rng) and observer is not None:

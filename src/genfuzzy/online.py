@@ -194,7 +194,7 @@ class OnlineIdentifier:
             scale = ga.mutation_scale * config.online_mutation_scale
             ident.config = replace(ident.config, ga=replace(ga, mutation_scale=scale))
         self.ident = ident
-        self.detector = ChangeDetector(config.detect, config.dt, filtered=config.measurement_filter > 0)
+        self.detector = ChangeDetector(config.detect, config.dt, filtered=bool(config.measurement_filter))
         self.detections: list[float] = []
         self._rescale_base = None  # the prior held at the last detection, while the rescale lasts
         self._rescale_rows = 0

@@ -14,6 +14,7 @@ __all__ = [
     "suite_verdict",
     "CONTROLLER_VARIANTS",
     "SUITE_CASES",
+    "real_sensor",
 ]
 
 
@@ -88,9 +89,10 @@ def compare_scenarios(quick: bool = False, base: dict | None = None, masses=(3.0
     return out
 
 
-#: The generalization suite: name -> (scenario overrides, noise-free?). Masses 0.5-5 kg up and
-#: down (several changes in one run), friction halved and doubled, measurement noise, other
-#: reference shapes, another sample time.
+#: The generalization suite: name -> scenario overrides, every case at the controller's defaults.
+#: Masses 0.5-5 kg up and down (several changes in one run), friction halved and doubled, real
+#: sensors (white noise, a quantizing encoder, a sample of delay), other reference shapes, another
+#: sample time.
 SUITE_CASES = {
     "mass-0.5kg": {"disturbance": [{"time": 60.0, "mass": 0.5}]},
     "mass-5kg": {"disturbance": [{"time": 60.0, "mass": 5.0}]},
@@ -104,31 +106,27 @@ SUITE_CASES = {
     },
     "friction-half": {"disturbance": [{"time": 60.0, "friction": 0.25}]},
     "friction-double": {"disturbance": [{"time": 60.0, "friction": 1.0}]},
-    # With a noisy sensor the measurement filter is on (see the design notes).
-    "noise-0.001": {
-        "noise_std": 0.001,
-        "measurement_filter": 10.0,
-        "measurement_filter_order": 5,
-        "disturbance": [{"time": 60.0, "mass": 3.0}],
+    **{
+        f"noise-{std:g}": {"noise_std": std, "disturbance": [{"time": 60.0, "mass": 3.0}]}
+        for std in (0.001, 0.002, 0.005)
     },
-    "noise-0.005": {
-        "noise_std": 0.005,
-        "measurement_filter": 10.0,
-        "measurement_filter_order": 5,
-        "disturbance": [{"time": 60.0, "mass": 3.0}],
+    **{
+        f"encoder-{counts}": {"encoder_counts": counts, "disturbance": [{"time": 60.0, "mass": 3.0}]}
+        for counts in (1024, 4096)
     },
+    "delay-1": {"measurement_delay": 1, "disturbance": [{"time": 60.0, "mass": 3.0}]},
     "sine": {"reference": {"shape": "sine"}, "disturbance": [{"time": 60.0, "mass": 3.0}]},
     "random-steps": {
         "reference": {"shape": "steps", "amplitude": 1.2, "step_time": 5.0},
         "disturbance": [{"time": 60.0, "mass": 3.0}],
     },
-    # At 20 ms per sample one GA generation per sample fits the period (see the design notes).
-    "dt-0.02": {
-        "dt": 0.02,
-        "identifier": {"generations_per_sample": 1},
-        "disturbance": [{"time": 60.0, "mass": 3.0}],
-    },
+    "dt-0.02": {"dt": 0.02, "disturbance": [{"time": 60.0, "mass": 3.0}]},
 }
+
+
+def real_sensor(loop) -> bool:
+    """Whether a loop's sensor is not ideal (noise, an encoder or a delay)."""
+    return loop.noise_std > 0 or loop.encoder_counts > 0 or loop.measurement_delay > 0
 
 
 def suite_scenarios(quick: bool = False, base: dict | None = None, cases=None) -> dict:
@@ -188,11 +186,12 @@ def suite_verdict(
     """Pass/fail against the suite's targets, with the measured reason.
 
     Target: the loop recovers (recovery time not null and at most ``periods`` reference periods)
-    to a final RMSE of at most 0.05 rad with noise, 0.03 rad without. ``bound``: the exact-model
+    to a final RMSE of at most 0.03 rad on an ideal sensor; on a real one (:func:`real_sensor`)
+    to at most 0.05 rad, from a nominal RMSE of at most 0.03 rad. ``bound``: the exact-model
     inverse's summary of the same case; a late recovery's periods then also give its RMSE over
     each of them (is the late period late for the ideal feedforward too?).
     """
-    limit = 0.05 if scenario.loop.noise_std > 0 else 0.03
+    limit = 0.05 if real_sensor(scenario.loop) else 0.03
     period = scenario.loop.reference.period
     final = summary.get("rmse_final")
     rec = summary.get("recovery_time_s")
@@ -201,6 +200,9 @@ def suite_verdict(
     if final is None:
         return False, "no full period to measure"
     reasons = []
+    nominal = summary.get("rmse_nominal")
+    if real_sensor(scenario.loop) and nominal is not None and nominal > 0.03:
+        reasons.append(f"nominal RMSE {nominal:.3g} rad > 0.03 rad")
     if scenario.loop.disturbances:
         if rec is None:
             reasons.append("never recovered to 2 x rmse_nominal")
