@@ -35,9 +35,11 @@ NOISE_SAMPLES = 40
 #: Noise (rad) below which the measurement filter stays off: the step of a 600,000-count encoder,
 #: some 100 times the apparent noise of an ideal sensor's fifth difference at dt = 0.05 s.
 NOISE_FLOOR = 1e-5
-#: The calibration point: 10 rad/s at 0.005 rad of noise (the design notes' measurements).
+#: The calibration point: 6 rad/s at 0.005 rad of noise (the design notes' measurements: 10 rad/s
+#: leaves the per-period error fluctuating above twice the nominal after a change, 5 rad/s costs
+#: nominal accuracy).
 CALIBRATION_NOISE = 0.005
-CUTOFF_AT_CALIBRATION = 10.0
+CUTOFF_AT_CALIBRATION = 6.0
 #: The MAD of a normal variable over its standard deviation.
 _MAD_NORMAL = 0.6744897501960817
 
