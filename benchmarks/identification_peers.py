@@ -12,7 +12,9 @@ training and fresh validation data of the nominal arm) in the default regressor'
   (:func:`genfuzzy.control.physics_basis`: the derivatives, cos(theta) theta', sin(theta)),
   the structure known and the parameters fitted: the floor a model-free learner aims at;
 * ``mlp``: scikit-learn's MLPRegressor, two hidden layers of ``--mlp-width``, standardized rows;
-* ``anfis``: xanfis' AnfisRegressor with ``--anfis-rules`` Gaussian rules, ``--anfis-epochs``.
+* ``anfis``: xanfis' AnfisRegressor with ``--anfis-rules`` Gaussian rules, Adam (learning rate
+  0.01, batches of 64) for at most ``--anfis-epochs`` epochs, stopped early when 10 % of the rows
+  held out stop improving for 10 epochs.
 
 Each prints validation NRMSE (RMSE over the validation target's standard deviation) and the
 fit's seconds; the table is the median and worst over the seeds. xanfis pins an older NumPy, so
@@ -49,9 +51,12 @@ d = np.load(sys.argv[1])
 rules, epochs, seed = int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4])
 mu, sd = d["X"].mean(0), d["X"].std(0)
 tm, ts = d["t"].mean(), d["t"].std()
+import torch
+torch.set_num_threads(1)
 model = AnfisRegressor(num_rules=rules, mf_class="Gaussian", vanishing_strategy="prod", act_output=None,
                        reg_lambda=None, epochs=epochs, batch_size=64, optim="Adam",
-                       optim_params={"lr": 0.01}, early_stopping=False, seed=seed, verbose=False)
+                       optim_params={"lr": 0.01}, early_stopping=True, n_patience=10, valid_rate=0.1,
+                       seed=seed, verbose=False)
 t0 = time.perf_counter()
 model.fit((d["X"] - mu) / sd, (d["t"] - tm) / ts)
 sec = time.perf_counter() - t0

@@ -59,6 +59,13 @@ def setup(app):
     return {"version": "1", "parallel_read_safe": True, "parallel_write_safe": True}
 
 
+def _sensors_pages():
+    """The real-sensor, compare-over-seeds and identification-peers pages (a module of their own)."""
+    import genfuzzy_docs_sensors
+
+    return genfuzzy_docs_sensors
+
+
 def write_pages(out: Path = OUT) -> list[Path]:
     """Write every generated page into ``out``; returns the files written."""
     out.mkdir(parents=True, exist_ok=True)
@@ -66,6 +73,9 @@ def write_pages(out: Path = OUT) -> list[Path]:
         "scenario_keys.md": scenario_keys_page,
         "results_paper.md": paper_page,
         "results_compare.md": compare_page,
+        "results_compare_seeds.md": lambda: _sensors_pages().compare_seeds_page(),
+        "results_sensors.md": lambda: _sensors_pages().sensors_page(),
+        "results_peers.md": lambda: _sensors_pages().peers_page(),
         "results_suite.md": suite_page,
         "results_identification.md": identification_page,
         "results_choices.md": choices_page,
