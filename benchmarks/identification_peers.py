@@ -157,13 +157,15 @@ def machine() -> dict:
             cpu = next((line.split(":", 1)[1].strip() for line in fh if line.startswith("model name")), cpu)
     except OSError:
         pass
+    load = os.getloadavg()[0]
     return {
+        "machine": f"{cpu}, {os.cpu_count()} logical CPUs, load average {load:.1f} at the start",
         "commit": git("rev-parse", "--short", "HEAD"),
         "date": datetime.datetime.now().astimezone().isoformat(timespec="seconds"),
         "cpu": cpu,
         "logical_cpus": os.cpu_count(),
         "python": platform.python_version(),
-        "load_average_1min": os.getloadavg()[0],
+        "load_average_1min": load,
     }
 
 

@@ -80,6 +80,7 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", default="0:5", help="a:b, seeds a..b-1")
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--reuse", type=Path, default=None, help="a genfuzzy paper summary of the same seeds")
+    ap.add_argument("--variants", default=None, help="comma list of compare's variants (default: all)")
     ap.add_argument("--out", required=True, type=Path)
     args = ap.parse_args(argv)
     a, b = args.seeds.split(":")
@@ -89,6 +90,8 @@ def main(argv=None) -> int:
     todo, runs, reused_names = [], {}, []
     for seed in seeds:
         for (mass, variant), sc in compare_scenarios().items():
+            if args.variants and variant not in args.variants.split(","):
+                continue
             key = f"mass-{mass:g}kg{REUSABLE.get(variant, '')}@seed{seed}"
             runs.setdefault(sc.name, [])
             if variant in REUSABLE and key in reused:

@@ -26,7 +26,10 @@ from genfuzzy.settings import check_number
         ({"window": 5}, r"^identifier.window must be at least 12 rows"),
         ({"generations_per_sample": 1.5}, r"^identifier.generations_per_sample must be an integer"),
         ({"noise_std": math.nan}, r"^noise_std must be a finite number"),
-        ({"controller": "lqr"}, r"^controller must be one of \('fuzzy', 'pid', 'exact'\)"),
+        (
+            {"controller": "lqr"},
+            r"^controller must be one of \('fuzzy', 'pid', 'exact', 'adaptive-physics', 'adaptive-linear'\)",
+        ),
         ({"ridge_target": "cold"}, r"^identifier.ridge_target must be one of"),
         ({"voltage_limit": 0.0}, r"^voltage_limit must be > 0"),
         ({"pid_gains": (1.0, -2.0, 0.0)}, r"^pid.ki must be >= 0"),
