@@ -53,7 +53,7 @@ mu, sd = d["X"].mean(0), d["X"].std(0)
 tm, ts = d["t"].mean(), d["t"].std()
 import torch
 torch.set_num_threads(1)
-model = AnfisRegressor(num_rules=rules, mf_class="Gaussian", vanishing_strategy="prod", act_output=None,
+model = AnfisRegressor(num_rules=rules, mf_class="Gaussian", vanishing_strategy="blend", act_output=None,
                        reg_lambda=None, epochs=epochs, batch_size=64, optim="Adam",
                        optim_params={"lr": 0.01}, early_stopping=True, n_patience=10, valid_rate=0.1,
                        seed=seed, verbose=False)
@@ -116,12 +116,14 @@ def one_seed(seed: int, args, methods) -> dict:
     from genfuzzy.identification import IdentifierConfig
 
     rows = {}
+    fit_default = "genfuzzy-default" in methods
     default = identification_experiment(
-        IdentifierConfig(), seed=seed, generations=args.generations, snapshot_at=()
+        IdentifierConfig(), seed=seed, generations=args.generations if fit_default else 0, snapshot_at=()
     )
     X, t, Xv, tv = default["X"], default["t"], default["Xv"], default["tv"]
     s = default["summary"]
-    rows["genfuzzy-default"] = {"validation_nrmse": s["validation_nrmse"], "seconds": s["seconds"]}
+    if fit_default:
+        rows["genfuzzy-default"] = {"validation_nrmse": s["validation_nrmse"], "seconds": s["seconds"]}
     if "genfuzzy-paper" in methods:
         paper = identification_experiment(
             IdentifierConfig.paper(), seed=seed, generations=args.paper_generations, snapshot_at=()

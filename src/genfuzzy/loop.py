@@ -4,7 +4,9 @@ Every sample k: (1) apply the scheduled changes of the plant; (2) measure y(k) t
 sensor; (3) the online identifier takes the newest regressor row into its sliding window and runs
 its GA generations; (4) the controller copies the identifier's best chromosome and computes u(k)
 from the reference model's output ahead (equation 12); (5) the plant holds u(k) for one sample.
-The baselines (PID, the exact-model inverse) run through the same loop, scenarios and metrics.
+The baselines (PID, the exact-model inverse, the adaptive inverses) run through the same loop,
+sensor, scenarios and metrics. Unless ``measurement_filter`` is set, the identifier's filter is
+chosen from the noise measured over the first samples (:mod:`genfuzzy.noise`).
 """
 
 from __future__ import annotations
@@ -485,6 +487,8 @@ def _run_online(config: LoopConfig, rng, callback, stop, log, observer) -> RunRe
             warm_info["sensor_noise"] = probe.info
             if restarted is not None and online is not None:
                 online = controller.online = restarted
+                if observer is not None:
+                    system = online.ident.best_system()
             elif restarted is not None:
                 controller = restarted
         if online is not None:
