@@ -238,7 +238,8 @@ def suite_markdown(out_dir, data: dict, scenarios: dict) -> list[str]:
         "# genfuzzy suite: how far the controller generalizes",
         "",
         f"Seeds {seeds}. Target: recovery within 3 reference periods to a final RMSE of at most "
-        "0.05 rad with noise, 0.03 rad without. Every case is listed, passing or not. The "
+        "0.03 rad on an ideal sensor; on a real one (noise, an encoder, a delay) to at most 0.05 rad "
+        "from a nominal RMSE of at most 0.03 rad. Every case is listed, passing or not. The "
         "exact-model inverse (equation (1) with the true parameters, a pure feedforward: the bound "
         "of the comparison) is run once per case through the same scenario, measured by the same "
         "metrics; it is not judged.",
