@@ -757,10 +757,11 @@ def _add_compare(sub) -> None:
     sp = _command(
         sub,
         "compare",
-        "genfuzzy against PID, frozen, paper preset and exact inverse",
+        "genfuzzy against PID, frozen, paper preset, exact and adaptive inverses",
         "Baselines through the same loop and metrics, for the mass changing from 2 kg to 3, 4 and "
         "1 kg: genfuzzy's default, the paper's configuration, the frozen identifier, a PID tuned "
-        "at 2 kg and the exact-model inverse. Writes an overlay figure per mass and report.md.",
+        "at 2 kg, the exact-model inverse and the adaptive inverses by recursive least squares "
+        "(equation (1)'s basis, genfuzzy's rows). Writes an overlay figure per mass and report.md.",
         "examples:\n  genfuzzy compare --out compare\n  genfuzzy compare --quick --out compare-quick",
         _cmd_compare,
     )
