@@ -26,7 +26,17 @@ def sensors_page() -> str:
     for case, c in suite["cases"].items():
         runs = [s for name, s in suite["scenarios"].items() if name.split("@")[0] == case]
         rows.append(_runs_row(f"{case}, 2 -> 3 kg", runs, c["passing"]))
+    masses = load("sensors/masses.json")
+    for case in dict.fromkeys(r["case"] for r in masses["runs"]):
+        for mass in (4.0, 1.0):
+            runs = [r for r in masses["runs"] if r["case"] == case and r["mass"] == mass]
+            rows.append(_runs_row(f"{case}, 2 -> {mass:g} kg", runs, sum(r["passes"] for r in runs)))
     reasons = [f"- **{case}**: {c['reasons']}" for case, c in suite["cases"].items() if c["reasons"]]
+    reasons += [
+        f"- **{r['case']}, 2 -> {r['mass']:g} kg**, seed {r['seed']}: {r['reason']}"
+        for r in masses["runs"]
+        if not r["passes"]
+    ]
     found = [
         f"{name.split('@')[0]}: {num(s['warm_start']['sensor_noise']['noise_estimate'], 2)} rad -> "
         f"{num(s['warm_start']['sensor_noise']['measurement_filter'], 2)} rad/s"
@@ -36,6 +46,8 @@ def sensors_page() -> str:
     return "\n".join(
         [
             provenance("sensors"),
+            "",
+            provenance("sensors-masses", masses),
             "",
             "Every case at the defaults, only the sensor changed; 200 s, the mass changes at 60 s, "
             "RMSE in rad per 20 s period, median / worst over the seeds. A run passes with a nominal "
