@@ -774,3 +774,14 @@ def excitation_response(plant, dt: float, voltages: np.ndarray, rng=None) -> tup
     low, high = plant.input_limits
     applied[n - 1] = min(max(voltages[n - 1], low), high)  # the last input is never applied
     return applied, y
+
+
+def excitation_rows(excitation, plant, dt: float, rng: np.random.Generator, spec) -> tuple:
+    """The warm start's data: regressor rows of ``spec`` (physical units), their targets and the
+    rng left for the identification, from the excitation signal drawn from ``rng`` and ``plant``'s
+    response to it (the arm's parameters or a :class:`~genfuzzy.plant.Plant`)."""
+    ex_rng, id_rng = rng.spawn(2)
+    u = excitation_voltage(excitation, dt, ex_rng)
+    u, y = excitation_response(plant, dt, u, ex_rng)
+    k = valid_indices(y.size, spec)
+    return regressor_rows(y, u, k, spec, dt), regressor_targets(u, k, spec), id_rng

@@ -4,7 +4,9 @@ Every sample k: (1) apply the scheduled changes of the plant; (2) measure y(k) t
 sensor; (3) the online identifier takes the newest regressor row into its sliding window and runs
 its GA generations; (4) the controller copies the identifier's best chromosome and computes u(k)
 from the reference model's output ahead (equation 12); (5) the plant holds u(k) for one sample.
-The baselines (PID, the exact-model inverse) run through the same loop, scenarios and metrics.
+The baselines (PID, the exact-model inverse, the adaptive inverses) run through the same loop,
+sensor, scenarios and metrics. Unless ``measurement_filter`` is set, the identifier's filter is
+chosen from the noise measured over the first samples (:mod:`genfuzzy.noise`).
 """
 
 from __future__ import annotations
@@ -17,9 +19,17 @@ from dataclasses import dataclass, field, fields, replace
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from .control import PID, CatchConfig, ExactInverse, FuzzyInverse
-from .detect import DetectConfig
-from .identification import ExcitationConfig, IdentifierConfig
+from .control import (
+    ADAPTIVE_BASES,
+    PID,
+    AdaptiveInverse,
+    CatchConfig,
+    ExactInverse,
+    FuzzyInverse,
+)
+from .detect import ChangeDetector, DetectConfig
+from .identification import ExcitationConfig, IdentifierConfig, excitation_rows
+from .noise import NOISE_SAMPLES, estimate_noise, noise_cutoff
 from .online import OnlineIdentifier, reference_row_range, warm_start
 from .plant import DEFAULT_SUBSTEPS, ArmParams, Plant, PlantDivergenceError, SingleLinkArm, output_wraps
 from .reference import LowPassFilter, ReferenceConfig, ReferenceStream
@@ -43,7 +53,7 @@ __all__ = [
 LOOP_BLAS_THREADS = 1
 #: Largest value accepted for any plant parameter (SI units): beyond it nothing physical is left.
 PLANT_MAX = 1e6
-CONTROLLERS = ("fuzzy", "pid", "exact")
+CONTROLLERS = ("fuzzy", "pid", "exact", *ADAPTIVE_BASES)
 #: Samples between two shifts of the loop's rolling histories (and reference rows streamed per
 #: shift); the loop's memory is a few arrays of about this length, whatever the run's length.
 _HISTORY_CHUNK = 1000
@@ -116,14 +126,27 @@ class LoopConfig:
     )
     excitation: ExcitationConfig = field(default_factory=ExcitationConfig)
     noise_std: float = setting(0.0, low=0, high=1.0, unit="rad", doc="measurement noise")
-    measurement_filter: float = setting(
-        0.0, low=0, high=1e4, unit="rad/s", doc="low-pass of the identifier's signals (0: off)"
+    encoder_counts: int = setting(
+        0, low=0, high=10**9, integer=True, doc="encoder counts per revolution (0: ideal)"
     )
-    measurement_filter_order: int = setting(3, low=1, high=8, integer=True, doc="its order")
+    measurement_delay: int = setting(
+        0, low=0, high=1000, integer=True, doc="whole samples the measurement arrives late"
+    )
+    measurement_filter: float | None = setting(
+        None,
+        low=0,
+        high=1e4,
+        allow_none=True,
+        unit="rad/s",
+        doc="low-pass of the identifier's signals (0: off; unset: from the measured noise)",
+    )
+    measurement_filter_order: int = setting(5, low=1, high=8, integer=True, doc="its order")
     voltage_limit: float | None = setting(
         None, low=0, low_open=True, high=1e4, allow_none=True, unit="V", doc="input saturation"
     )
-    controller: str = setting("fuzzy", choices=CONTROLLERS, doc="fuzzy inverse, PID or exact inverse")
+    controller: str = setting(
+        "fuzzy", choices=CONTROLLERS, doc="fuzzy inverse, PID, exact inverse or an adaptive inverse"
+    )
     pid_gains: tuple = (5.0, 20.0, 5.0)
     feedback_gains: tuple = (0.0, 0.0)
     catch: CatchConfig = field(default_factory=CatchConfig)
@@ -361,6 +384,16 @@ class History:
             i -= chunk
         return i
 
+    def start_filter(self, cutoff: float, order: int, dt: float, i: int) -> None:
+        """Switch the filter on at history index ``i`` (its angle recorded, not its voltage),
+        filtering the samples so far from rest as if it had run from the start."""
+        if self.off:
+            raise ValueError("the measurement filter must start within the first history chunk")
+        self._filters = (LowPassFilter(cutoff, order, dt), LowPassFilter(cutoff, order, dt))
+        self.yf, self.uf = np.zeros(self.size), np.zeros(self.size)
+        self.yf[self.pad : i + 1] = self._filters[0].apply(self.y[self.pad : i + 1])
+        self.uf[self.pad : i] = self._filters[1].apply(self.u[self.pad : i])
+
     def record_y(self, i: int, y: float) -> None:
         self.y[i] = y
         if self._filters:
@@ -385,20 +418,58 @@ def _start_identifier(config: LoopConfig, rng, stop):
     return OnlineIdentifier(config, ident, Xe, te), info
 
 
-def _controller(config: LoopConfig, online, plant):
+def _controller(config: LoopConfig, online, plant, warm_rng):
     if config.controller == "fuzzy":
         return FuzzyInverse(online, config.feedback_gains, config.catch, config.dt)
     if config.controller == "pid":
         return PID(config.pid_gains, config.dt)
+    if config.controller in ADAPTIVE_BASES:
+        # the fuzzy identifier's memory: its forgetting time, else its window's length
+        f = config.forgetting
+        lam = math.exp(-config.dt / f) if f > 0 else 1.0 - 1.0 / config.window
+        basis, spec = ADAPTIVE_BASES[config.controller]
+        spec = spec or config.identifier.regressor
+        X0, t0, _ = excitation_rows(config.excitation, config.plant, config.dt, warm_rng, spec)
+        return AdaptiveInverse(basis, spec, config.dt, lam, config.feedback_gains, X0, t0)
     return ExactInverse(
         plant, config.reference, config.dt, config.n_samples, config.feedback_gains, chunk=int(_HISTORY_CHUNK)
     )
 
 
-def _may_learn(config: LoopConfig, hist: History, i: int, k: int) -> bool:
-    """Whether sample ``k``'s row may enter the window: online learning on, a full row and every
-    lag valid."""
-    spec = config.identifier.regressor
+class _NoiseProbe:
+    """The measurement filter chosen from the measured noise (``measurement_filter`` unset):
+    the learner (the online identifier, or an adaptive controller) is copied before it learns;
+    after :data:`~genfuzzy.noise.NOISE_SAMPLES` samples :meth:`decide` estimates the noise
+    (:func:`~genfuzzy.noise.estimate_noise`); if it calls for a filter, the histories are
+    filtered from the start and the learner restarts from its copy, so no noisy row stays in
+    its memory. Without noise nothing changes: the run is the unfiltered one, bit for bit."""
+
+    def __init__(self, config: LoopConfig, learner, rows_spec):
+        self.pending = config.measurement_filter is None and learner is not None
+        self.saved = copy.deepcopy(learner) if self.pending else None
+        self.order = max(rows_spec.y_lags)
+        self.info = {}
+
+    def decide(self, config: LoopConfig, hist: History, i: int):
+        """The restarted learner if the filter starts now, else None."""
+        self.pending = False
+        start = hist.pad
+        sigma = estimate_noise(hist.y[start : i + 1], valid=hist.valid[start : i + 1])
+        cutoff = noise_cutoff(sigma, self.order)
+        self.info = {"noise_estimate": sigma, "measurement_filter": cutoff}
+        if cutoff <= 0:
+            return None
+        hist.start_filter(cutoff, config.measurement_filter_order, config.dt, i)
+        learner = self.saved
+        if hasattr(learner, "detector"):
+            learner.detector = ChangeDetector(config.detect, config.dt, filtered=True)
+        return learner
+
+
+def _may_learn(config: LoopConfig, hist: History, i: int, k: int, spec=None) -> bool:
+    """Whether sample ``k``'s row (of ``spec``, the identifier's by default) may enter the
+    window: online learning on, a full row and every lag valid."""
+    spec = spec or config.identifier.regressor
     if config.generations_per_sample <= 0 or k < spec.first_row + 1:
         return False
     return all(hist.valid[i - j] for j in spec.y_lags)
@@ -467,18 +538,24 @@ def _run_online(config: LoopConfig, rng, callback, stop, log, observer) -> RunRe
     started = time.perf_counter()
     dt, n = config.dt, config.n_samples
     fuzzy_ctrl = config.controller == "fuzzy"
+    adaptive = config.controller in ADAPTIVE_BASES
     online, warm_info = _start_identifier(config, warm_rng, stop) if fuzzy_ctrl else (None, {})
     plant, y0 = _make_plant(config, rng)
+    spec = config.identifier.regressor
+    if adaptive and ADAPTIVE_BASES[config.controller][1] is not None:  # rows of its own
+        own = ADAPTIVE_BASES[config.controller][1]
+        lags = tuple(range(max(spec.max_lag, own.max_lag) + 1))
+        spec = replace(spec, y_lags=lags, u_lags=(), coordinates="lags", lead=max(spec.lead, own.lead))
     hist = History(
         config.reference,
         dt,
-        config.identifier.regressor,
-        config.measurement_filter if fuzzy_ctrl else 0.0,
+        spec,
+        (config.measurement_filter or 0.0) if fuzzy_ctrl or adaptive else 0.0,
         config.measurement_filter_order,
         chunk=int(_HISTORY_CHUNK),
         y0=y0,
     )
-    controller = _controller(config, online, plant)
+    controller = _controller(config, online, plant, warm_rng)
     sensor = Sensor(
         config.noise_std,
         config.faults,
@@ -487,7 +564,11 @@ def _run_online(config: LoopConfig, rng, callback, stop, log, observer) -> RunRe
         config.max_invalid_samples,
         noise_rng,
         fault_rng,
+        encoder_counts=config.encoder_counts,
+        delay=config.measurement_delay,
     )
+    rows_spec = controller.spec if adaptive else config.identifier.regressor
+    probe = _NoiseProbe(config, online if fuzzy_ctrl else controller if adaptive else None, rows_spec)
     schedule = sorted(config.disturbances, key=lambda d: d.time)
     next_change = 0
     log = ArrayLog() if log is None else log
@@ -519,11 +600,22 @@ def _run_online(config: LoopConfig, rng, callback, stop, log, observer) -> RunRe
                 status, status_sample, reason = "sensor_fault", k, sensor.failed
                 break
         hist.record_y(i, y)
+        if probe.pending and k + 1 >= NOISE_SAMPLES:
+            restarted = probe.decide(config, hist, i)
+            warm_info["sensor_noise"] = probe.info
+            if restarted is not None and online is not None:
+                online = controller.online = restarted
+                if observer is not None:
+                    system = online.ident.best_system()
+            elif restarted is not None:
+                controller = restarted
         if online is not None:
             if _may_learn(config, hist, i, k):
                 if online.learn(hist.yf, hist.uf, i, k, ga_rng) and observer is not None:
                     system = online.ident.best_system()
                 cols["best_cost"][k] = online.ident.state.best_cost
+        elif adaptive and _may_learn(config, hist, i, k, controller.spec):
+            controller.learn(hist.yf, hist.uf, i)
         u_cmd = controller.voltage(k, i, hist)
         if online is not None:
             cols["unfired"][k] = controller.unfired

@@ -20,14 +20,12 @@ from .detect import ChangeDetector
 from .fuzzy import evaluate_linear
 from .identification import (
     Identifier,
-    excitation_response,
-    excitation_voltage,
+    excitation_rows,
     fit_scaling,
     identify,
     query_rows,
     regressor_rows,
     regressor_targets,
-    valid_indices,
 )
 from .reference import ReferenceStream
 
@@ -87,12 +85,7 @@ def warm_start(
     """
     ident_cfg = config.identifier
     spec = ident_cfg.regressor
-    ex_rng, id_rng = rng.spawn(2)
-    u = excitation_voltage(config.excitation, config.dt, ex_rng)
-    u, y = excitation_response(config.plant, config.dt, u, ex_rng)
-    k = valid_indices(y.size, spec)
-    X = regressor_rows(y, u, k, spec, config.dt)
-    t = regressor_targets(u, k, spec)
+    X, t, id_rng = excitation_rows(config.excitation, config.plant, config.dt, rng, spec)
     scaling = fit_scaling(X if scaling_rows is None else np.concatenate([X, scaling_rows]))
     if config.warm_generations > 0:
         result = identify(
@@ -194,7 +187,7 @@ class OnlineIdentifier:
             scale = ga.mutation_scale * config.online_mutation_scale
             ident.config = replace(ident.config, ga=replace(ga, mutation_scale=scale))
         self.ident = ident
-        self.detector = ChangeDetector(config.detect, config.dt, filtered=config.measurement_filter > 0)
+        self.detector = ChangeDetector(config.detect, config.dt, filtered=bool(config.measurement_filter))
         self.detections: list[float] = []
         self._rescale_base = None  # the prior held at the last detection, while the rescale lasts
         self._rescale_rows = 0
