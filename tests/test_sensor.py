@@ -159,21 +159,25 @@ def test_the_loop_filters_a_noisy_sensor_and_not_an_ideal_one():
     assert "sensor_noise" not in fixed.warm_start
 
 
-def test_history_start_filter_is_the_filter_run_from_the_start():
+@pytest.mark.parametrize("chunk", [1000, 7], ids=["one-chunk", "shifted"])
+def test_history_start_filter_is_the_filter_run_from_the_start(chunk):
+    """Started at sample 20 from the first 21 samples it kept, the filter gives what it would
+    have given from the start, also when the histories have shifted before it starts."""
     from genfuzzy.identification import DEFAULT_REGRESSOR
     from genfuzzy.loop import History
     from genfuzzy.reference import LowPassFilter, ReferenceConfig
 
     rng = np.random.default_rng(2)
     y, u = rng.normal(size=30), rng.normal(size=30)
-    late = History(ReferenceConfig(), 0.05, DEFAULT_REGRESSOR)
+    late = History(ReferenceConfig(), 0.05, DEFAULT_REGRESSOR, chunk=chunk, head=21)
     for k in range(30):
         i = late.index(k)
         late.record_y(i, y[k])
         if k == 20:
             late.start_filter(7.0, 4, 0.05, i)
         late.record_u(i, u[k])
+    assert late.off == (0 if chunk == 1000 else 28)
     fy, fu = LowPassFilter(7.0, 4, 0.05), LowPassFilter(7.0, 4, 0.05)
-    p = late.pad
-    assert np.allclose(late.yf[p : p + 30], fy.apply(y), rtol=0, atol=1e-14)
-    assert np.allclose(late.uf[p : p + 30], fu.apply(u), rtol=0, atol=1e-14)
+    held = min(30, i + 1)  # samples 30 - held .. 29 end at index i
+    assert np.allclose(late.yf[i + 1 - held : i + 1], fy.apply(y)[30 - held :], rtol=0, atol=1e-14)
+    assert np.allclose(late.uf[i + 1 - held : i + 1], fu.apply(u)[30 - held :], rtol=0, atol=1e-14)

@@ -335,6 +335,8 @@ class History:
     reference is streamed ahead (the controller reads its output ``lead`` samples ahead); when a
     read would pass the end, the last ``keep`` entries move to the front and the rest is refilled,
     so the loop's memory stays a few arrays of about ``chunk`` entries however long the run.
+    The first ``head`` samples' measurements, flags and inputs are also kept in order (``head_y``,
+    ``head_valid``, ``head_u``), whatever the shifts: the noise probe reads them.
     """
 
     def __init__(
@@ -346,7 +348,10 @@ class History:
         order: int = 3,
         chunk: int = 1000,
         y0: float = 0.0,
+        head: int = 0,
     ):
+        self.head = head
+        self.head_y, self.head_valid, self.head_u = [], [], []
         self.pad = spec.max_lag + 2
         self.lead = spec.lead
         self.chunk = chunk
@@ -385,22 +390,28 @@ class History:
         return i
 
     def start_filter(self, cutoff: float, order: int, dt: float, i: int) -> None:
-        """Switch the filter on at history index ``i`` (its angle recorded, not its voltage),
-        filtering the samples so far from rest as if it had run from the start."""
-        if self.off:
-            raise ValueError("the measurement filter must start within the first history chunk")
+        """Switch the filter on at history index ``i``, the last of the ``head`` samples (its
+        angle recorded, not its voltage), filtering them from rest as if it had run from the start."""
         self._filters = (LowPassFilter(cutoff, order, dt), LowPassFilter(cutoff, order, dt))
         self.yf, self.uf = np.zeros(self.size), np.zeros(self.size)
-        self.yf[self.pad : i + 1] = self._filters[0].apply(self.y[self.pad : i + 1])
-        self.uf[self.pad : i] = self._filters[1].apply(self.u[self.pad : i])
+        pairs = ((self.yf, self.head_y, i + 1), (self.uf, self.head_u, i))
+        for (h, seq, end), filt in zip(pairs, self._filters, strict=True):
+            f = filt.apply(seq)
+            m = min(f.size, end)  # the samples still held (all of them before the first shift)
+            h[end - m : end] = f[f.size - m :]
 
     def record_y(self, i: int, y: float) -> None:
         self.y[i] = y
+        if len(self.head_y) < self.head:
+            self.head_y.append(y)
+            self.head_valid.append(bool(self.valid[i]))
         if self._filters:
             self.yf[i] = self._filters[0].step(y)
 
     def record_u(self, i: int, u: float) -> None:
         self.u[i] = u
+        if len(self.head_u) < self.head:
+            self.head_u.append(u)
         if self._filters:
             self.uf[i] = self._filters[1].step(u)
 
@@ -453,8 +464,7 @@ class _NoiseProbe:
     def decide(self, config: LoopConfig, hist: History, i: int):
         """The restarted learner if the filter starts now, else None."""
         self.pending = False
-        start = hist.pad
-        sigma = estimate_noise(hist.y[start : i + 1], valid=hist.valid[start : i + 1])
+        sigma = estimate_noise(np.array(hist.head_y), valid=np.array(hist.head_valid))
         cutoff = noise_cutoff(sigma, self.order)
         self.info = {"noise_estimate": sigma, "measurement_filter": cutoff}
         if cutoff <= 0:
@@ -554,6 +564,7 @@ def _run_online(config: LoopConfig, rng, callback, stop, log, observer) -> RunRe
         config.measurement_filter_order,
         chunk=int(_HISTORY_CHUNK),
         y0=y0,
+        head=NOISE_SAMPLES if config.measurement_filter is None else 0,
     )
     controller = _controller(config, online, plant, warm_rng)
     sensor = Sensor(
