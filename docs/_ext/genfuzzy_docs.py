@@ -385,18 +385,25 @@ def seeds_5_9_table() -> str:
     )
 
 
+#: The compare variants' names in the tables.
+VARIANT_LABELS = {
+    "genfuzzy": "genfuzzy (default)",
+    "paper-preset": "the paper's exact configuration",
+    "frozen": "identifier frozen",
+    "pid": "PID tuned at 2 kg",
+    "exact-inverse": "exact-model inverse",
+    "adaptive-physics": "adaptive, equation (1)'s basis (RLS)",
+    "adaptive-linear": "adaptive, linear in genfuzzy's rows (RLS)",
+}
+
+
 def compare_page() -> str:
     scenarios = load("compare/summary.json")["scenarios"]
-    labels = {
-        "genfuzzy": "genfuzzy (default)",
-        "paper-preset": "the paper's exact configuration",
-        "frozen": "identifier frozen",
-        "pid": "PID tuned at 2 kg",
-        "exact-inverse": "exact-model inverse",
-    }
     rows = []
     for mass in ("3kg", "4kg", "1kg"):
-        for variant, label in labels.items():
+        for variant, label in VARIANT_LABELS.items():
+            if f"mass-{mass}-{variant}" not in scenarios:  # the adaptive rows are in compare-seeds
+                continue
             s = scenarios[f"mass-{mass}-{variant}"]
             final = num(s["rmse_final"]) if s["status"] == "complete" else s["status"]
             rows.append(
@@ -519,13 +526,13 @@ def suite_page() -> str:
     second = load("suite-seeds5-9/summary.json")
     rows = []
     for case, c in first["cases"].items():
-        c2 = second["cases"][case]
+        c2 = second["cases"].get(case)  # the sensor cases have no run over seeds 5-9
         bound = c["exact_inverse"]
         rows.append(
             [
                 case,
                 f"{c['passing']} of {c['runs']}",
-                f"{c2['passing']} of {c2['runs']}",
+                "-" if c2 is None else f"{c2['passing']} of {c2['runs']}",
                 f"{num(c['rmse_final']['median'])} / {num(c['rmse_final']['worst'])}",
                 f"{seconds(c['recovery_time_s']['median'])} / {seconds(c['recovery_time_s']['worst'])}",
                 f"{num(bound['rmse_final'])} / {seconds(bound['recovery_time_s'])}",
@@ -549,8 +556,8 @@ def suite_page() -> str:
             provenance("suite-seeds5-9"),
             "",
             f"A run passes when it recovers within 3 periods (60 s) to a final RMSE of at most 0.03 rad "
-            f"(0.05 rad with noise). **{passing} of {runs}** runs pass over seeds 0-4, "
-            f"**{passing2} of {runs2}** over seeds 5-9. Final RMSE (rad) and recovery (s): median / worst; "
+            f"(0.05 rad on a real sensor, from a nominal RMSE of at most 0.03 rad). **{passing} of {runs}** "
+            f"runs pass over seeds 0-4, **{passing2} of {runs2}** over seeds 5-9 (the cases it holds). Final RMSE (rad) and recovery (s): median / worst; "
             "the bound is the exact-model inverse through the same case (one run serves every seed: it reads "
             "no measurement).",
             "",

@@ -3,7 +3,7 @@ adaptive baselines) and the identification peers (see ``genfuzzy_docs``)."""
 
 from __future__ import annotations
 
-from genfuzzy_docs import load, med_worst, num, provenance, seconds, table
+from genfuzzy_docs import VARIANT_LABELS, load, med_worst, num, provenance, seconds, table
 
 
 def _runs_row(label: str, runs: list[dict], passing: int) -> list[str]:
@@ -102,18 +102,9 @@ def peers_page() -> str:
 
 def compare_seeds_page() -> str:
     data = load("compare-seeds/summary.json")
-    labels = {
-        "genfuzzy": "genfuzzy (default)",
-        "paper-preset": "the paper's exact configuration",
-        "frozen": "identifier frozen",
-        "pid": "PID tuned at 2 kg",
-        "exact-inverse": "exact-model inverse",
-        "adaptive-physics": "adaptive, equation (1)'s basis (RLS)",
-        "adaptive-linear": "adaptive, linear in genfuzzy's rows (RLS)",
-    }
     rows = []
     for mass in ("3kg", "4kg", "1kg"):
-        for variant, label in labels.items():
+        for variant, label in VARIANT_LABELS.items():
             t = data["table"].get(f"mass-{mass}-{variant}")
             if t is None:
                 continue
