@@ -10,12 +10,19 @@ One run, one thread, ratios measured side by side:
 3. wall time of ``genfuzzy paper --quick`` (and of the full run with ``--full-paper``);
 4. numba compile time of ``population_cost``: cold (empty cache), warm (cache loaded), steady;
 5. scaling of one population evaluation with W, R and P, and of the online loop with the
-   generations per sample, with fitted log-log exponents.
+   generations per sample, with fitted log-log exponents;
+6. the online controllers side by side (the default, the default at one generation per sample,
+   the paper's identifier): median, p99 and max ms per sample, and the split of the default's
+   sample (:mod:`online_bench`);
+7. the default's ms per sample against the window, the rules and the inputs, with exponents;
+8. with ``--load-procs N``: a 200 s run with a load change beside N busy processes, the samples
+   over dt.
 
 Prints a table on stdout (progress on stderr), writes ``OUT/bench.json`` and ``OUT/scaling.png``.
 
     python benchmarks/bench.py --out bench-results            # full run (a few minutes)
     python benchmarks/bench.py --out bench-quick --quick        # seconds, for the smoke test
+    python benchmarks/bench.py --out bench-online --only-online --load-procs 3   # sections 6-8
 """
 
 import os
@@ -59,6 +66,9 @@ _POOLS = threadpool_limits(limits=1) if threadpool_limits else None  # held for 
 from genfuzzy import fuzzy, genetic  # noqa: E402
 from genfuzzy.loop import run_online  # noqa: E402
 from genfuzzy.scenarios import scenario_from_mapping  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import online_bench  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent  # the repository root
@@ -441,7 +451,7 @@ def bench_paper(quick_flag: bool, workers: int) -> dict:
         cmd = genfuzzy_command() + ["paper", "--out", str(Path(tmp) / "paper"), "--workers", str(workers)]
         if quick_flag:
             cmd.append("--quick")
-        log(f"[3] {' '.join(cmd[1:])} ...")
+        log(f"[3] {' '.join(cmd[1:]).replace(tmp, 'TMP')} ...")
         t0 = time.perf_counter()
         proc = subprocess.run(cmd, capture_output=True, text=True, env=os.environ.copy())
         seconds = time.perf_counter() - t0
@@ -715,6 +725,7 @@ def table(res: dict) -> str:
         pts = ", ".join(f"{p[key]}: {p['ms']:.3g}" for p in s["points"])
         k_min = f" (of minima {s['exponent_of_min']:.2f})" if "exponent_of_min" in s else ""
         lines.append(f"   {axis:<22} k = {s['exponent']:5.2f}{k_min}   [{pts}]")
+    lines += online_bench.online_table(res)
     return "\n".join(lines)
 
 
@@ -753,6 +764,18 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=None, help="genfuzzy runs from the same start (20)")
     ap.add_argument("--peer-gens", type=int, default=None, help="timed generations per peer (30)")
     ap.add_argument("--peer-warmup", type=int, default=None, help="peer warm-up generations (3)")
+    ap.add_argument(
+        "--skip-controller", action="store_true", help="do not time the online controllers (sections 6, 7)"
+    )
+    ap.add_argument(
+        "--load-procs",
+        type=int,
+        default=0,
+        help="busy processes beside the 200 s run under load (section 8; default 0: not run)",
+    )
+    ap.add_argument(
+        "--only-online", action="store_true", help="sections 6-8 only, written to OUT/online.json"
+    )
     args = ap.parse_args(argv)
     defaults = {
         "gens": (5, 30),
@@ -773,7 +796,14 @@ def main(argv=None) -> int:
     out_dir.mkdir(parents=True, exist_ok=True)
     bp = load_peers(args.peers)
     started = time.perf_counter()
-    res = {"machine": machine(), "quick": args.quick, "peers_path": _shown(args.peers)}
+    res = {
+        "command": " ".join(["python benchmarks/bench.py", *(sys.argv[1:] if argv is None else argv)]),
+        "machine": machine(),
+        "quick": args.quick,
+        "peers_path": _shown(args.peers),
+    }
+    if args.only_online:
+        return only_online(args, out_dir, res, started)
     res["generation"] = bench_generation(bp, args)
     res["online"] = bench_online(args)
     res["paper"] = {}
@@ -785,6 +815,11 @@ def main(argv=None) -> int:
             res["paper"]["full"] = bench_paper(False, args.paper_workers)
     res["jit"] = {"skipped": "--skip-jit"} if args.skip_jit else bench_jit(args)
     res["scaling"] = bench_scaling(bp, args, res["online"])
+    if not args.skip_controller:
+        res["controller"] = online_bench.bench_controller(args.quick, log)
+        res["growth"] = online_bench.bench_growth(args.quick, log)
+    if args.load_procs > 0:
+        res["load"] = online_bench.bench_load(args.quick, args.load_procs, log)
     res["machine"]["load_average_1min_end"] = os.getloadavg()[0]
     res["seconds"] = time.perf_counter() - started
 
@@ -795,6 +830,19 @@ def main(argv=None) -> int:
     plot.plot_scaling(res["scaling"], out_dir / "scaling.png")
     print(table(res))
     print(f"wrote {out_dir / 'bench.json'} and {out_dir / 'scaling.png'} ({res['seconds']:.0f} s)")
+    return 0
+
+
+def only_online(args, out_dir: Path, res: dict, started: float) -> int:
+    """Sections 6-8 alone, written to ``OUT/online.json``."""
+    res["controller"] = online_bench.bench_controller(args.quick, log)
+    res["growth"] = online_bench.bench_growth(args.quick, log)
+    if args.load_procs > 0:
+        res["load"] = online_bench.bench_load(args.quick, args.load_procs, log)
+    res["machine"]["load_average_1min_end"] = os.getloadavg()[0]
+    res["seconds"] = time.perf_counter() - started
+    (out_dir / "online.json").write_text(json.dumps(res, indent=2) + "\n")
+    print("\n".join(online_bench.online_table(res)))
     return 0
 
 

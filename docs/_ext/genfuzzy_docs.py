@@ -84,6 +84,7 @@ def write_pages(out: Path = OUT) -> list[Path]:
         "results_memory.md": memory_page,
         "results_plants.md": plants_page,
         "speed_bench.md": bench_page,
+        "speed_online.md": online_bench_page,
     }
     written = []
     for name, page in pages.items():
@@ -871,6 +872,65 @@ def bench_page() -> str:
             ),
         ]
     )
+
+
+def online_bench_page() -> str:
+    """Sections 6-8 of the benchmark: the online controllers side by side, the split, growth, load."""
+    bench = load("bench/online.json")
+    m = bench["machine"]
+    recorded = {
+        "commit": m["git_commit"],
+        "date": m["date"][:10],
+        "machine": f"{m['cpu']}, {m['logical_cpus']} logical CPUs; load average "
+        f"{m['load_average_1min']:.2f} at the start, BLAS and numba on one thread",
+    }
+    c = bench["controller"]
+    labels = {
+        "default": "default (2 generations per sample)",
+        "one_generation": "default at 1 generation per sample",
+        "paper_identifier": "the paper's identifier",
+        "default_again": "default, again at the end",
+    }
+    rows = [
+        [labels.get(k, k), num(r["median_ms"]), num(r["p99_ms"]), num(r["max_ms"]), str(r["samples_over_dt"])]
+        for k, r in c["runs"].items()
+    ]
+    parts = c["split"]["parts_ms"]
+    split_rows = [[k.replace("_", " "), num(v)] for k, v in parts.items()]
+    growth = bench["growth"]["series"]
+    g_rows = [
+        [axis, ", ".join(f"{p[axis]}: {num(p['median_ms'])}" for p in s["points"]), f"{s['exponent']:.2f}"]
+        for axis, s in growth.items()
+    ]
+    out = [
+        provenance("bench-online", recorded),
+        "",
+        f"**The online controllers side by side** ({c['scenario']['duration']:g} s nominal run at dt = 50 ms, "
+        "one after another in one process; wall ms per sample):",
+        "",
+        table(["controller", "median", "p99", "max", "samples over dt"], rows),
+        "",
+        f"The default's median is {c['default_over_paper_identifier_median']:.1f}x the paper identifier's. "
+        "Where the default's sample goes (mean ms per sample):",
+        "",
+        table(["part", "ms"], split_rows),
+        "",
+        "**Growth** of the default's median ms per sample, one setting changed at a time from window 400, "
+        "10 rules, 6 inputs (exponent k of ms ~ x^k):",
+        "",
+        table(["setting", "points (median ms)", "k"], g_rows),
+    ]
+    ld = bench.get("load")
+    if ld:
+        r = ld["run"]
+        out += [
+            "",
+            f"**Under load**: a 200 s run with the mass changing to 1 kg at 60 s beside "
+            f"{ld['busy_processes']} busy processes on the {m['logical_cpus']} cores: "
+            f"{r['samples_over_dt']} of {r['samples']:,} samples took longer than dt; median "
+            f"{num(r['median_ms'])}, p99 {num(r['p99_ms'])}, max {num(r['max_ms'])} ms.",
+        ]
+    return "\n".join(out)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,237 @@
+"""The online controller's time per sample: side by side, its split, its growth and under load.
+
+Imported by ``bench.py`` (sections 6-8), which pins every thread pool to one thread first:
+
+6. ``controller``: the default controller, the default at one generation per sample and the
+   paper's identifier, one after another in one process on the nominal scenario; each sample's
+   wall time (median, p99, max, samples over dt), the default once more at the end (the drift
+   of the machine's speed), and, from another run of the default with timers around its parts,
+   where a sample's time goes;
+7. ``growth``: the default's median ms per sample against the window length, the rules and the
+   inputs (angle lags), one changed at a time, with log-log exponents;
+8. ``load``: a 200 s run with a mass change at 60 s while ``--load-procs`` busy processes run
+   beside it: the samples over dt.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import time
+
+import numpy as np
+
+from genfuzzy import identification, online
+from genfuzzy.loop import run_online
+from genfuzzy.scenarios import scenario_from_mapping
+
+#: The controllers of section 6: name -> identifier settings over the default.
+CONTROLLERS = {
+    "default": {},
+    "one_generation": {"generations_per_sample": 1},
+    "paper_identifier": {"preset": "paper"},
+}
+GROWTH = {"window": (100, 200, 400, 800, 1600), "rules": (5, 10, 20, 40), "inputs": (4, 5, 6, 7, 8)}
+#: The parts of a sample timed in section 6 (functions the identifier calls, by module attribute).
+PARTS = {"least_squares": "fit_linear", "ga_ask": "ask", "ga_tell": "tell"}
+
+
+def _mapping(quick: bool, duration: float = 40.0, identifier: dict | None = None) -> dict:
+    ident = {"warm_generations": 2 if quick else 20} | (identifier or {})
+    if quick:
+        return {
+            "duration": 1.0,
+            "reference": {"period": 1.0},
+            "excitation": {"duration": 25.0},
+            "identifier": ident,
+        }
+    return {"duration": duration, "identifier": ident}
+
+
+def _run(mapping: dict, name: str) -> dict:
+    scenario = scenario_from_mapping(mapping, name=name)
+    result = run_online(scenario.loop, scenario.seed)
+    ms = result.sample_times.summary()
+    return {
+        "samples": result.n,
+        "status": result.status,
+        "ms_per_sample": result.ms_per_sample,
+        "median_ms": ms.get("sample_ms_median"),
+        "p99_ms": ms.get("sample_ms_p99"),
+        "max_ms": ms.get("sample_ms_max"),
+        "samples_over_dt": ms.get("overrun_samples"),
+        "dt_ms": scenario.loop.dt * 1e3,
+    }
+
+
+class _Timers:
+    """Wall time spent inside module functions, by wrapping them where the identifier calls them."""
+
+    def __init__(self):
+        self.seconds: dict[str, float] = {}
+        self._undo = []
+        self.inside = 0  # > 0 inside a wrapped "learn": only then do the other timers count
+
+    def wrap(self, module, attr: str, name: str, gate: bool = False) -> None:
+        fn = getattr(module, attr)
+
+        def timed(*args, **kwargs):
+            if not (gate or self.inside):
+                return fn(*args, **kwargs)
+            t0 = time.perf_counter()
+            self.inside += gate
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                self.inside -= gate
+                self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - t0
+
+        setattr(module, attr, timed)
+        self._undo.append((module, attr, fn))
+
+    def restore(self) -> None:
+        for module, attr, fn in reversed(self._undo):
+            setattr(module, attr, fn)
+
+
+def _split(quick: bool) -> dict:
+    """ms per sample of each part of the default's sample (timers around the functions)."""
+    timers = _Timers()
+    timers.wrap(online.OnlineIdentifier, "learn", "learning", gate=True)
+    for name, attr in PARTS.items():
+        timers.wrap(identification, attr, name)
+    try:
+        scenario = scenario_from_mapping(_mapping(quick), name="bench-split")
+        result = run_online(scenario.loop, scenario.seed)
+    finally:
+        timers.restore()
+    n = max(result.n, 1)
+    parts = {k: 1e3 * timers.seconds.get(k, 0.0) / n for k in PARTS}
+    learning = 1e3 * timers.seconds.get("learning", 0.0) / n
+    parts["rest_of_learning"] = learning - sum(parts.values())
+    parts["rest_of_sample"] = result.ms_per_sample - learning
+    return {
+        "ms_per_sample": result.ms_per_sample,
+        "parts_ms": parts,
+        "note": "mean ms per sample, inside the identifier's learn (the least squares, the GA's ask "
+        "and tell, the rest of learning: decoding, the detector, the prior) and outside it (the "
+        "plant, the sensor, histories, the controller's query, logging); the warm start is not "
+        "in a sample; the timers add about a microsecond per call",
+    }
+
+
+def bench_controller(quick: bool, log) -> dict:
+    runs = {}
+    for name, identifier in [*CONTROLLERS.items(), ("default_again", {})]:
+        runs[name] = _run(_mapping(quick, identifier=identifier), f"bench-{name}")
+        log(f"[6] {name}: median {runs[name]['median_ms']:.3f} ms, p99 {runs[name]['p99_ms']:.3f} ms")
+    split = _split(quick)
+    log(f"[6] split {split['parts_ms']}")
+    d, o = runs["default"], runs["paper_identifier"]
+    return {
+        "scenario": _mapping(quick),
+        "controllers": CONTROLLERS,
+        "runs": runs,
+        "split": split,
+        "default_over_paper_identifier_median": d["median_ms"] / o["median_ms"],
+        "targets": {
+            "median_at_most_2ms": bool(d["median_ms"] <= 2.0),
+            "p99_at_most_5ms": bool(d["p99_ms"] <= 5.0),
+            "median_at_most_paper_identifier": bool(d["median_ms"] <= o["median_ms"]),
+        },
+    }
+
+
+def _growth_identifier(axis: str, value: int) -> dict:
+    if axis == "window":
+        return {"window": value}
+    if axis == "rules":
+        return {"rules": value}
+    return {"y_lags": list(range(value))}
+
+
+def bench_growth(quick: bool, log) -> dict:
+    series = {}
+    values = {k: v[:2] for k, v in GROWTH.items()} if quick else GROWTH
+    for axis, points in values.items():
+        rows = []
+        for v in points:
+            mapping = _mapping(quick, identifier={"warm_generations": 2} | _growth_identifier(axis, v))
+            if not quick:
+                mapping |= {"duration": 5.0, "reference": {"period": 5.0}}
+            r = _run(mapping, f"bench-growth-{axis}-{v}")
+            rows.append(
+                {axis: v, "median_ms": r["median_ms"], "p99_ms": r["p99_ms"], "samples": r["samples"]}
+            )
+            log(f"[7] {axis} = {v}: median {r['median_ms']:.3f} ms")
+        x = np.log([r[axis] for r in rows])
+        series[axis] = {
+            "points": rows,
+            "exponent": float(np.polyfit(x, np.log([r["median_ms"] for r in rows]), 1)[0]),
+        }
+    return {
+        "series": series,
+        "quantity": "median wall ms per sample of the default controller (a 5 s nominal run, 2 warm "
+        "generations), one setting changed at a time from window 400, 10 rules, 6 inputs",
+        "fit": "np.polyfit(log x, log median ms, 1)[0]",
+    }
+
+
+def _busy(seconds: float) -> None:
+    end = time.perf_counter() + seconds
+    x = 0.0
+    while time.perf_counter() < end:
+        x += 1.0
+
+
+def bench_load(quick: bool, procs: int, log) -> dict:
+    mapping = {"duration": 200.0, "disturbance": [{"time": 60.0, "mass": 1.0}]}
+    if quick:
+        mapping = _mapping(True) | {"disturbance": [{"time": 0.5, "mass": 1.0}]}
+    ctx = mp.get_context("spawn")
+    workers = [ctx.Process(target=_busy, args=(30.0 if quick else 900.0,), daemon=True) for _ in range(procs)]
+    for w in workers:
+        w.start()
+    try:
+        r = _run(mapping, "bench-load")
+    finally:
+        for w in workers:
+            w.terminate()
+            w.join()
+    log(f"[8] under load ({procs} busy processes): {r['samples_over_dt']} of {r['samples']} samples over dt")
+    return {"scenario": mapping, "busy_processes": procs, "run": r}
+
+
+def online_table(res: dict) -> list:
+    """Lines of sections 6-8 for bench.py's table."""
+    lines = []
+    c = res.get("controller")
+    if c:
+        lines.append(
+            f"6. online controller, wall ms per sample ({c['scenario']['duration']:g} s nominal run)"
+        )
+        for name, r in c["runs"].items():
+            lines.append(
+                f"   {name:<18} median {r['median_ms']:7.3f}  p99 {r['p99_ms']:7.3f}  max {r['max_ms']:7.3f}"
+                f"   over dt {r['samples_over_dt']} of {r['samples']}"
+            )
+        parts = ", ".join(f"{k} {v:.3f}" for k, v in c["split"]["parts_ms"].items())
+        lines.append(f"   split of the default's sample (mean ms): {parts}")
+        lines.append(
+            f"   default / paper identifier median = {c['default_over_paper_identifier_median']:.1f}x; "
+            f"targets {c['targets']}"
+        )
+    g = res.get("growth")
+    if g:
+        lines.append("7. growth of the default's median ms per sample (exponent k of ms ~ x**k)")
+        for axis, s in g["series"].items():
+            pts = ", ".join(f"{p[axis]}: {p['median_ms']:.3g}" for p in s["points"])
+            lines.append(f"   {axis:<8} k = {s['exponent']:5.2f}   [{pts}]")
+    ld = res.get("load")
+    if ld:
+        r = ld["run"]
+        lines.append(
+            f"8. under load ({ld['busy_processes']} busy processes beside it): {r['samples_over_dt']} of "
+            f"{r['samples']} samples over dt = {r['dt_ms']:g} ms; median {r['median_ms']:.3f}, p99 "
+            f"{r['p99_ms']:.3f}, max {r['max_ms']:.3f} ms"
+        )
+    return lines
