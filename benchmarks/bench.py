@@ -46,6 +46,7 @@ import importlib.util  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
 import platform  # noqa: E402
+import shlex  # noqa: E402
 import shutil  # noqa: E402
 import statistics  # noqa: E402
 import subprocess  # noqa: E402
@@ -774,6 +775,11 @@ def main(argv=None) -> int:
         help="busy processes beside the 200 s run under load (section 8; default 0: not run)",
     )
     ap.add_argument(
+        "--load-command",
+        default=None,
+        help='a command run beside a second 200 s run (section 8), e.g. "python -m pytest -q"',
+    )
+    ap.add_argument(
         "--only-online", action="store_true", help="sections 6-8 only, written to OUT/online.json"
     )
     args = ap.parse_args(argv)
@@ -797,7 +803,7 @@ def main(argv=None) -> int:
     bp = load_peers(args.peers)
     started = time.perf_counter()
     res = {
-        "command": " ".join(["python benchmarks/bench.py", *(sys.argv[1:] if argv is None else argv)]),
+        "command": "python benchmarks/bench.py " + shlex.join(sys.argv[1:] if argv is None else argv),
         "machine": machine(),
         "quick": args.quick,
         "peers_path": _shown(args.peers),
@@ -818,8 +824,7 @@ def main(argv=None) -> int:
     if not args.skip_controller:
         res["controller"] = online_bench.bench_controller(args.quick, log)
         res["growth"] = online_bench.bench_growth(args.quick, log)
-    if args.load_procs > 0:
-        res["load"] = online_bench.bench_load(args.quick, args.load_procs, log)
+    _load_sections(args, res)
     res["machine"]["load_average_1min_end"] = os.getloadavg()[0]
     res["seconds"] = time.perf_counter() - started
 
@@ -833,12 +838,20 @@ def main(argv=None) -> int:
     return 0
 
 
+def _load_sections(args, res: dict) -> None:
+    """Section 8: beside --load-procs busy processes and beside --load-command, each if given."""
+    if args.load_procs > 0:
+        res["load"] = online_bench.bench_load(args.quick, args.load_procs, log)
+    if args.load_command:
+        command = shlex.split(args.load_command)
+        res["load_command"] = online_bench.bench_load(args.quick, 0, log, command=command)
+
+
 def only_online(args, out_dir: Path, res: dict, started: float) -> int:
     """Sections 6-8 alone, written to ``OUT/online.json``."""
     res["controller"] = online_bench.bench_controller(args.quick, log)
     res["growth"] = online_bench.bench_growth(args.quick, log)
-    if args.load_procs > 0:
-        res["load"] = online_bench.bench_load(args.quick, args.load_procs, log)
+    _load_sections(args, res)
     res["machine"]["load_average_1min_end"] = os.getloadavg()[0]
     res["seconds"] = time.perf_counter() - started
     (out_dir / "online.json").write_text(json.dumps(res, indent=2) + "\n")

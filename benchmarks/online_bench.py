@@ -183,7 +183,11 @@ def _busy(seconds: float) -> None:
         x += 1.0
 
 
-def bench_load(quick: bool, procs: int, log) -> dict:
+def bench_load(quick: bool, procs: int, log, command: list | None = None) -> dict:
+    """The 200 s run with a load change beside ``procs`` busy processes, or beside ``command``
+    (e.g. the test suite: ``python -m pytest -q``) started 20 s before it and stopped after."""
+    import subprocess
+
     mapping = {"duration": 200.0, "disturbance": [{"time": 60.0, "mass": 1.0}]}
     if quick:
         mapping = _mapping(True) | {"disturbance": [{"time": 0.5, "mass": 1.0}]}
@@ -191,14 +195,22 @@ def bench_load(quick: bool, procs: int, log) -> dict:
     workers = [ctx.Process(target=_busy, args=(30.0 if quick else 900.0,), daemon=True) for _ in range(procs)]
     for w in workers:
         w.start()
+    beside = None
+    if command:
+        beside = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        time.sleep(1.0 if quick else 20.0)
     try:
         r = _run(mapping, "bench-load")
     finally:
         for w in workers:
             w.terminate()
             w.join()
-    log(f"[8] under load ({procs} busy processes): {r['samples_over_dt']} of {r['samples']} samples over dt")
-    return {"scenario": mapping, "busy_processes": procs, "run": r}
+        if beside is not None:
+            beside.terminate()
+            beside.wait()
+    what = f"`{' '.join(command)}`" if command else f"{procs} busy processes"
+    log(f"[8] beside {what}: {r['samples_over_dt']} of {r['samples']} samples over dt")
+    return {"scenario": mapping, "busy_processes": procs, "command": command, "run": r}
 
 
 def online_table(res: dict) -> list:
@@ -226,12 +238,13 @@ def online_table(res: dict) -> list:
         for axis, s in g["series"].items():
             pts = ", ".join(f"{p[axis]}: {p['median_ms']:.3g}" for p in s["points"])
             lines.append(f"   {axis:<8} k = {s['exponent']:5.2f}   [{pts}]")
-    ld = res.get("load")
-    if ld:
-        r = ld["run"]
-        lines.append(
-            f"8. under load ({ld['busy_processes']} busy processes beside it): {r['samples_over_dt']} of "
-            f"{r['samples']} samples over dt = {r['dt_ms']:g} ms; median {r['median_ms']:.3f}, p99 "
-            f"{r['p99_ms']:.3f}, max {r['max_ms']:.3f} ms"
-        )
+    for ld in (res.get("load"), res.get("load_command")):
+        if ld:
+            r = ld["run"]
+            what = " ".join(ld["command"]) if ld.get("command") else f"{ld['busy_processes']} busy processes"
+            lines.append(
+                f"8. under load (beside {what}): {r['samples_over_dt']} of {r['samples']} samples over "
+                f"dt = {r['dt_ms']:g} ms; median {r['median_ms']:.3f}, p99 {r['p99_ms']:.3f}, max "
+                f"{r['max_ms']:.3f} ms"
+            )
     return lines

@@ -920,15 +920,26 @@ def online_bench_page() -> str:
         "",
         table(["setting", "points (median ms)", "k"], g_rows),
     ]
-    ld = bench.get("load")
-    if ld:
-        r = ld["run"]
+    loads = [ld for ld in (bench.get("load"), bench.get("load_command")) if ld]
+    if loads:
+        rows = [
+            [
+                f"`{' '.join(ld['command'])}`"
+                if ld.get("command")
+                else f"{ld['busy_processes']} busy processes",
+                f"{ld['run']['samples_over_dt']} of {ld['run']['samples']:,}",
+                num(ld["run"]["median_ms"]),
+                num(ld["run"]["p99_ms"]),
+                num(ld["run"]["max_ms"]),
+            ]
+            for ld in loads
+        ]
         out += [
             "",
-            f"**Under load**: a 200 s run with the mass changing to 1 kg at 60 s beside "
-            f"{ld['busy_processes']} busy processes on the {m['logical_cpus']} cores: "
-            f"{r['samples_over_dt']} of {r['samples']:,} samples took longer than dt; median "
-            f"{num(r['median_ms'])}, p99 {num(r['p99_ms'])}, max {num(r['max_ms'])} ms.",
+            f"**Under load**: the default in a 200 s run with the mass changing to 1 kg at 60 s, on the "
+            f"{m['logical_cpus']} cores beside other work:",
+            "",
+            table(["beside it", "samples over dt", "median ms", "p99 ms", "max ms"], rows),
         ]
     return "\n".join(out)
 
