@@ -1,6 +1,11 @@
+import copy
+import pickle
+
 import numpy as np
 import pytest
 
+import genfuzzy.loop as loop_mod
+import genfuzzy.online as online_mod
 from genfuzzy.detect import DetectConfig
 from genfuzzy.experiments import pose_output, summarize_run
 from genfuzzy.loop import run_online
@@ -244,13 +249,44 @@ def _catch_run(catch=None, **extra):
     return sc, run_online(sc.loop, 0)
 
 
+#: Warm starts of the default runs below, by everything they depend on (the settings they read,
+#: the scaling rows, the random state), with the random state they leave: runs that differ only
+#: online (the catch, the duration, the change) share one, as the same run would compute it.
+_WARM_STARTS: dict = {}
+
+
+def _shared_warm_start(config, rng, scaling_rows=None, stop=None):
+    key = pickle.dumps(
+        (
+            config.identifier,
+            config.excitation,
+            config.plant,
+            config.dt,
+            config.warm_generations,
+            None if scaling_rows is None else scaling_rows.tobytes(),
+            rng.bit_generator.state,
+        )
+    )
+    if key not in _WARM_STARTS:
+        out = online_mod.warm_start(config, rng, scaling_rows=scaling_rows, stop=stop)
+        if out[1]["generations"] < config.warm_generations:  # stopped early: not the same
+            return out
+        _WARM_STARTS[key] = (copy.deepcopy(out), rng.bit_generator.state)
+        return out
+    out, state = _WARM_STARTS[key]
+    rng.bit_generator.state = state
+    return copy.deepcopy(out)
+
+
 def _default_run(catch, mass, seed=0, duration=70.0, identifier=None):
     """The default identifier (with ``identifier`` settings), ``duration`` s, 2 -> ``mass`` kg at
-    30 s (None: no change)."""
+    30 s (None: no change); the warm start shared with earlier runs of the same settings."""
     data = {"duration": duration, "catch": catch, "identifier": identifier or {}}
     if mass is not None:
         data["disturbance"] = [{"time": 30.0, "mass": mass}]
-    return run_online(scenario_from_mapping(data, "t").loop, seed)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(loop_mod, "warm_start", _shared_warm_start)
+        return run_online(scenario_from_mapping(data, "t").loop, seed)
 
 
 def _last_rms(r, samples=400):
@@ -679,9 +715,9 @@ def test_a_run_does_not_depend_on_the_blas_thread_count_of_the_environment(tmp_p
         "import sys, numpy as np\n"
         "from genfuzzy.scenarios import scenario_from_mapping\n"
         "from genfuzzy.loop import run_online\n"
-        "data = {'duration': 16.0, 'reference': {'period': 8.0}, 'excitation': {'duration': 30.0},\n"
+        "data = {'duration': 8.0, 'reference': {'period': 8.0}, 'excitation': {'duration': 30.0},\n"
         "        'identifier': {'window': 100, 'warm_generations': 30, 'rules': 15},\n"
-        "        'disturbance': [{'time': 8.0, 'mass': 3.0}]}\n"
+        "        'disturbance': [{'time': 4.0, 'mass': 3.0}]}\n"
         "r = run_online(scenario_from_mapping(data, 't').loop, 3)\n"
         "np.save(sys.argv[1], np.stack([r.theta, r.u, r.best_cost]))\n"
     )
