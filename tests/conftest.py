@@ -6,7 +6,8 @@ two threads and fight over the cores. Results do not depend on it (the loop pins
 and the parallel kernels give the serial ones' numbers).
 
 Before the workers start, the controlling process fills numba's on-disk cache with the kernels
-of a first-order and a zero-order loop, one process each on the two cores (``_warm_jit.py``):
+of a first-order and a zero-order loop, on both cores (``_warm_jit.py``: the first-order least
+squares in one process, the loops in the other):
 every worker then loads them instead of compiling its own copies (about a minute of compiling
 per worker on a cold cache, a second or two on a warm one). The slow tests run first.
 """
@@ -28,7 +29,7 @@ def _warm_numba_cache() -> None:
     env = {**os.environ, **{name: "1" for name in _THREAD_VARIABLES}}
     procs = [
         subprocess.Popen([sys.executable, str(script), part], env=env, stdout=subprocess.DEVNULL)
-        for part in ("first-order", "zero-order")
+        for part in ("least-squares", "loops")
     ]
     for proc in procs:
         proc.wait()  # a failure here is only a cold cache: the tests themselves report real errors
