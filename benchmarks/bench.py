@@ -821,12 +821,7 @@ def main(argv=None) -> int:
             res["paper"]["full"] = bench_paper(False, args.paper_workers)
     res["jit"] = {"skipped": "--skip-jit"} if args.skip_jit else bench_jit(args)
     res["scaling"] = bench_scaling(bp, args, res["online"])
-    if not args.skip_controller:
-        res["controller"] = online_bench.bench_controller(args.quick, log)
-        res["growth"] = online_bench.bench_growth(args.quick, log)
-    _load_sections(args, res)
-    res["machine"]["load_average_1min_end"] = os.getloadavg()[0]
-    res["seconds"] = time.perf_counter() - started
+    _online_sections(args, res, started, controller=not args.skip_controller)
 
     (out_dir / "bench.json").write_text(json.dumps(res, indent=2) + "\n")
     spec = importlib.util.spec_from_file_location("genfuzzy_bench_plot", HERE / "plot.py")
@@ -838,22 +833,24 @@ def main(argv=None) -> int:
     return 0
 
 
-def _load_sections(args, res: dict) -> None:
-    """Section 8: beside --load-procs busy processes and beside --load-command, each if given."""
+def _online_sections(args, res: dict, started: float, controller: bool = True) -> None:
+    """Sections 6 and 7 (with ``controller``) and 8 (beside --load-procs busy processes and beside
+    --load-command, each if given), then the run's end: load average and seconds."""
+    if controller:
+        res["controller"] = online_bench.bench_controller(args.quick, log)
+        res["growth"] = online_bench.bench_growth(args.quick, log)
     if args.load_procs > 0:
         res["load"] = online_bench.bench_load(args.quick, args.load_procs, log)
     if args.load_command:
         command = shlex.split(args.load_command)
         res["load_command"] = online_bench.bench_load(args.quick, 0, log, command=command)
+    res["machine"]["load_average_1min_end"] = os.getloadavg()[0]
+    res["seconds"] = time.perf_counter() - started
 
 
 def only_online(args, out_dir: Path, res: dict, started: float) -> int:
     """Sections 6-8 alone, written to ``OUT/online.json``."""
-    res["controller"] = online_bench.bench_controller(args.quick, log)
-    res["growth"] = online_bench.bench_growth(args.quick, log)
-    _load_sections(args, res)
-    res["machine"]["load_average_1min_end"] = os.getloadavg()[0]
-    res["seconds"] = time.perf_counter() - started
+    _online_sections(args, res, started)
     (out_dir / "online.json").write_text(json.dumps(res, indent=2) + "\n")
     print("\n".join(online_bench.online_table(res)))
     return 0

@@ -785,16 +785,25 @@ def under_load() -> str:
     )
 
 
+def _bench_recorded(m: dict, versions: bool) -> dict:
+    """What a benchmark file records about its run (``m``: its ``machine``), for :func:`provenance`."""
+    libs = (
+        (", Python " + m["python"] + ", " + ", ".join(f"{k} {v}" for k, v in m["versions"].items()))
+        if versions
+        else ""
+    )
+    return {
+        "commit": m["git_commit"],
+        "date": m["date"][:10],
+        "machine": f"{m['cpu']}, {m['logical_cpus']} logical CPUs{libs}; load average "
+        f"{m['load_average_1min']:.2f} at the start, BLAS and numba on one thread",
+    }
+
+
 def bench_page() -> str:
     bench = load("bench/bench.json")
     m = bench["machine"]
-    recorded = {
-        "commit": m["git_commit"],
-        "date": m["date"][:10],
-        "machine": f"{m['cpu']}, {m['logical_cpus']} logical CPUs, Python {m['python']}, "
-        + ", ".join(f"{k} {v}" for k, v in m["versions"].items())
-        + f"; load average {m['load_average_1min']:.2f} at the start, BLAS and numba on one thread",
-    }
+    recorded = _bench_recorded(m, versions=True)
     gen = bench["generation"]
     ms = gen["ms_per_generation"]
     detail = gen["detail"]
@@ -878,12 +887,7 @@ def online_bench_page() -> str:
     """Sections 6-8 of the benchmark: the online controllers side by side, the split, growth, load."""
     bench = load("bench/online.json")
     m = bench["machine"]
-    recorded = {
-        "commit": m["git_commit"],
-        "date": m["date"][:10],
-        "machine": f"{m['cpu']}, {m['logical_cpus']} logical CPUs; load average "
-        f"{m['load_average_1min']:.2f} at the start, BLAS and numba on one thread",
-    }
+    recorded = _bench_recorded(m, versions=False)
     c = bench["controller"]
     labels = {
         "default": "default (2 generations per sample)",
