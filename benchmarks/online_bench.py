@@ -35,7 +35,8 @@ GROWTH = {"window": (100, 200, 400, 800, 1600), "rules": (5, 10, 20, 40), "input
 PARTS = {"least_squares": "fit_linear", "ga_ask": "ask", "ga_tell": "tell"}
 
 
-def _mapping(quick: bool, duration: float = 40.0, identifier: dict | None = None) -> dict:
+def _mapping(quick: bool, identifier: dict | None = None) -> dict:
+    """The nominal scenario of sections 6-8: 40 s with 20 warm generations (quick: 1 s, 2)."""
     ident = {"warm_generations": 2 if quick else 20} | (identifier or {})
     if quick:
         return {
@@ -44,7 +45,7 @@ def _mapping(quick: bool, duration: float = 40.0, identifier: dict | None = None
             "excitation": {"duration": 25.0},
             "identifier": ident,
         }
-    return {"duration": duration, "identifier": ident}
+    return {"duration": 40.0, "identifier": ident}
 
 
 def _run(mapping: dict, name: str) -> dict:
