@@ -81,13 +81,19 @@ def test_bench_quick(tmp_path):
         assert math.isfinite(s["exponent"]), axis
 
     ctrl = res["controller"]
-    assert set(ctrl["runs"]) == {"default", "one_generation", "paper_identifier", "default_again"}
+    assert set(ctrl["runs"]) == {
+        "default",
+        "previous_default",
+        "one_generation",
+        "paper_identifier",
+        "default_again",
+    }
     for run in ctrl["runs"].values():
         assert run["status"] == "complete" and run["samples"] > 0
         assert all(_positive(run[k]) for k in ("median_ms", "p99_ms", "max_ms"))
         assert run["median_ms"] <= run["p99_ms"] <= run["max_ms"]
     parts = ctrl["split"]["parts_ms"]
-    assert set(parts) == {"least_squares", "ga_ask", "ga_tell", "rest_of_learning", "rest_of_sample"}
+    assert set(parts) == {"least_squares", "screen", "ga_ask", "ga_tell", "rest_of_learning", "rest_of_sample"}
     assert _positive(parts["least_squares"]) and _positive(parts["ga_ask"])
     assert set(ctrl["targets"]) == {
         "median_at_most_2ms",

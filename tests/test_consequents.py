@@ -5,6 +5,8 @@ from genfuzzy._jit import HAVE_NUMBA
 from genfuzzy.consequents import (
     fit_linear,
     fit_linear_reference,
+    fit_outputs_given_slopes,
+    fit_outputs_given_slopes_reference,
     fit_outputs,
     fit_outputs_reference,
     normalized_firing,
@@ -316,3 +318,64 @@ def test_linear_kernel_structured_firing(case):
     if case == "dead_rules":
         np.testing.assert_allclose(got[0][:, 3:7], Y0[:, 3:7], rtol=1e-12)  # ridge only: the prior
         np.testing.assert_allclose(got[1][:, 3:7], A0[:, 3:7], rtol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "shape", [dict(P=1, R=1, n=1), dict(P=5, R=6, n=3), dict(P=40, R=10, n=6, N=400), dict(P=3, R=4, n=6)]
+)
+@pytest.mark.parametrize("width", [(0.05, 0.3), (0.3, 1.5), (1e-6, 1e-5)])
+@pytest.mark.parametrize("weighted", [False, True])
+def test_outputs_given_slopes_kernel_equals_dense_reference(shape, width, weighted):
+    """The screen's kernel against its dense reference, unfired samples (narrow) and row weights
+    included."""
+    rng = np.random.default_rng(21)
+    C, W, Y0, A0, X, t = _linear_case(rng, width=width, **shape)
+    weights = rng.uniform(0.2, 2.0, X.shape[0]) if weighted else None
+    y1, c1, u1 = fit_outputs_given_slopes(C, W, Y0, A0, X, t, 0.1, weights)
+    y2, c2, u2 = fit_outputs_given_slopes_reference(C, W, Y0, A0, X, t, 0.1, weights)
+    np.testing.assert_allclose(y1, y2, rtol=1e-10, atol=1e-10 * max(np.abs(y2).max(), 1.0))
+    np.testing.assert_allclose(c1, c2, rtol=1e-10)
+    assert np.array_equal(u1, u2)
+    if width[1] < 1e-3:
+        assert u1.min() > 0, "the narrow case should have unfired samples"
+
+
+def test_outputs_given_slopes_reference_against_lstsq():
+    """The reference against the minimizer of sum_s w_s (f(x_s) - t_s)^2 + lam |y - y0|^2 over
+    the outputs alone, written out as one stacked least squares (an independent oracle)."""
+    rng = np.random.default_rng(22)
+    C, W, Y0, A0, X, t = _linear_case(rng, P=4, R=5, n=3, N=90, width=(0.6, 1.6))
+    weights = rng.uniform(0.2, 2.0, 90)
+    ridge = 0.3
+    y, cost, _ = fit_outputs_given_slopes_reference(C, W, Y0, A0, X, t, ridge, weights)
+    P, R, n = C.shape
+    lam = ridge * weights.sum() / (R * (n + 1))
+    phi, _ = normalized_firing(C, W, X)
+    root = np.sqrt(weights)
+    for p in range(P):
+        lin = sum(phi[p, :, L] * ((X - C[p, L]) @ A0[p, L]) for L in range(R))
+        A = np.vstack([phi[p] * root[:, None], np.sqrt(lam) * np.eye(R)])
+        b = np.concatenate([(t - lin) * root, np.sqrt(lam) * Y0[p]])
+        yo = np.linalg.lstsq(A, b, rcond=None)[0]
+        np.testing.assert_allclose(y[p], yo, rtol=1e-9, atol=1e-9)
+        e = t - lin - phi[p] @ yo
+        np.testing.assert_allclose(cost[p], (weights * e * e).sum() / weights.sum(), rtol=1e-9)
+
+
+def test_outputs_given_slopes_at_the_full_fits_slopes_is_the_full_fit():
+    """Held at the slopes of the full least squares, the outputs' fit returns the full fit's
+    outputs and cost (the joint minimum is a minimum over the outputs alone)."""
+    rng = np.random.default_rng(23)
+    C, W, Y0, A0, X, t = _linear_case(rng, P=12, R=10, n=6, N=400, width=(0.8, 1.6))
+    weights = rng.uniform(0.5, 1.5, 400)
+    y, a, cost, unfired = fit_linear(C, W, Y0, A0, X, t, 0.1, weights, slope_ridge=0.3)
+    ys, cs, us = fit_outputs_given_slopes(C, W, Y0, a, X, t, 0.1, weights)
+    np.testing.assert_allclose(ys, y, rtol=1e-8, atol=1e-8 * np.abs(y).max())
+    np.testing.assert_allclose(cs, cost, rtol=1e-8)
+    assert np.array_equal(us, unfired)
+    # held at the prior's slopes (no slope penalty), the penalized objective is no lower
+    yo, co, _ = fit_outputs_given_slopes(C, W, Y0, A0, X, t, 0.1, weights)
+    lam = 0.1 * weights.sum() / (10 * 7)
+    full = cost * weights.sum() + lam * ((y - Y0) ** 2).sum(1) + 0.3 * lam * ((a - A0) ** 2).sum((1, 2))
+    held = co * weights.sum() + lam * ((yo - Y0) ** 2).sum(1)
+    assert np.all(held >= full * (1 - 1e-12))

@@ -307,3 +307,67 @@ def test_slope_ridge_reaches_the_least_squares(monkeypatch):
     cost_low, _, _ = ident_mod.evaluate_genes(genes, X, t, cfg)
     assert seen == [0.1]
     assert not np.array_equal(cost_low, cost_one)
+
+
+def _screen_case(full_fits, weighted=True, seed=7):
+    """One online-style generation (``moved``) of the default identifier on a 200-row window."""
+    from genfuzzy.identification import Identifier
+
+    cfg = IdentifierConfig()
+    X, t = _data(cfg.regressor, duration=20.0)
+    result = identify(X, t, cfg, 3, 2, snapshot_at=())
+    ident = Identifier(cfg, result.scaling, result.state)
+    Xn, tw = ident.scaling.apply(X[-200:]), t[-200:]
+    weights = np.linspace(0.5, 1.0, 200) if weighted else None
+    _, _, y0, a0 = cfg.decode(ident.state.best_genes)
+    ident.generation(
+        Xn, tw, np.random.default_rng(seed), moved=True, weights=weights, prior=(y0, a0), full_fits=full_fits
+    )
+    return cfg, ident.state, Xn, tw, weights
+
+
+@pytest.mark.parametrize("weighted", [False, True])
+def test_screened_generation_costs_are_the_costs_of_the_genes(weighted):
+    """Screened children (outputs fitted with their slopes held) and fully fitted ones alike:
+    every chromosome's cost is the weighted mean squared error of the model its genes encode,
+    evaluated on the window by the fuzzy system itself (an oracle independent of both fits)."""
+    from genfuzzy.fuzzy import evaluate_linear
+
+    cfg, state, Xn, tw, weights = _screen_case(4, weighted)
+    c, w, y, a = cfg.decode(state.genes)
+    pred = evaluate_linear(c, w, y, a, Xn)
+    wts = np.ones(tw.size) if weights is None else weights
+    mse = ((pred - tw) ** 2) @ wts / wts.sum()
+    fresh = np.isfinite(state.cost)
+    np.testing.assert_allclose(state.cost[fresh], mse[fresh], rtol=1e-9)
+
+
+def test_screened_generation_fits_the_cheapest_screens_and_all_is_the_full_fit():
+    """full_fits >= children is the unscreened generation bit for bit; with fewer, the children
+    fully fitted are those of the cheapest screen, and a screened child's outputs are the held-
+    slopes fit of its genes (its slopes untouched)."""
+    from genfuzzy.consequents import fit_outputs_given_slopes
+    from genfuzzy.genetic import ask
+
+    _, every, *_ = _screen_case(None)
+    _, forty, *_ = _screen_case(40)
+    assert np.array_equal(every.genes, forty.genes) and np.array_equal(every.cost, forty.cost)
+    _, four, *_ = _screen_case(4)
+    assert not np.array_equal(every.genes, four.genes)
+    # the screened children are there, unchanged but for their outputs
+    cfg, state, Xn, tw, weights = _screen_case(4)
+    from genfuzzy.identification import Identifier
+
+    X, t = _data(cfg.regressor, duration=20.0)
+    result = identify(X, t, cfg, 3, 2, snapshot_at=())
+    children = ask(result.state, cfg.ga, np.random.default_rng(7))
+    c, w, y, a = cfg.decode(children)
+    _, _, y0, _ = cfg.decode(Identifier(cfg, result.scaling, result.state).state.best_genes)
+    y_held, screen, _ = fit_outputs_given_slopes(c, w, np.broadcast_to(y0, y.shape), a, Xn, tw, cfg.ridge, weights)
+    rest = np.argsort(screen, kind="stable")[4:]
+    held = cfg.encode(c[rest], w[rest], y_held[rest], a[rest])
+    for g, cost in zip(held, screen[rest], strict=True):
+        hit = np.flatnonzero((state.genes == g).all(axis=1))
+        if hit.size:  # a child ranked among the weakest is overwritten by a later one only
+            assert state.cost[hit[0]] == cost
+    assert sum((state.genes == g).all(axis=1).any() for g in held) >= 30

@@ -197,10 +197,10 @@ def test_forgetting_weighs_rows_by_their_age(monkeypatch):
     seen = []
     original = Identifier.generation
 
-    def spy(self, Xn, t, rng, *, moved, weights=None, prior=None):
+    def spy(self, Xn, t, rng, *, moved, weights=None, prior=None, full_fits=None):
         if t.size == 40:  # the online window (the warm start's offline generations have more rows)
             seen.append((t.copy(), None if weights is None else weights.copy()))
-        return original(self, Xn, t, rng, moved=moved, weights=weights, prior=prior)
+        return original(self, Xn, t, rng, moved=moved, weights=weights, prior=prior, full_fits=full_fits)
 
     monkeypatch.setattr(Identifier, "generation", spy)
     res = run_online(sc.loop, 0)
@@ -221,10 +221,10 @@ def test_forgetting_off_passes_no_weights(monkeypatch):
     seen = []
     original = Identifier.generation
 
-    def spy(self, Xn, t, rng, *, moved, weights=None, prior=None):
+    def spy(self, Xn, t, rng, *, moved, weights=None, prior=None, full_fits=None):
         if t.size == 40:
             seen.append(weights)
-        return original(self, Xn, t, rng, moved=moved, weights=weights, prior=prior)
+        return original(self, Xn, t, rng, moved=moved, weights=weights, prior=prior, full_fits=full_fits)
 
     monkeypatch.setattr(Identifier, "generation", spy)
     run_online(_scenario(duration=4.0).loop, 0)
@@ -299,16 +299,16 @@ def _last_rms(r, samples=400):
     [
         pytest.param({"speed": 0.0}, None, None, 45.0, id="without-catch"),
         pytest.param({}, None, 3, 90.0, id="default"),
-        pytest.param({}, {"slope_ridge": 1.0}, 2, 90.0, id="stiff-slopes"),
+        pytest.param({}, {"slope_ridge": 1.0}, 3, 90.0, id="stiff-slopes"),
     ],
 )
 def test_catch_stops_the_runaway_arm_after_a_load_drop(catch, identifier, turns, duration):
     """2 -> 0.5 kg with the default identifier: without the catch the arm spins (turns away from
     the reference); with it the arm stops and tracks again. 90 s: with six lags and lead 3 the
     last 20 s of a 70 s run are still re-learning (0.145 rad; seed 0, measured), those of 90 s
-    track (0.017 rad, against 0.33 without the catch). With a slopes' ridge of 1 the arm stops
-    within a turn; at the default 0.3 it makes one full turn first (largest error 6.37 rad, 148
-    braked samples; seed 0), the cost of slopes that follow the data (design notes). Without the
+    track (0.017 rad, against 0.33 without the catch). At the default slopes' ridge 0.3 and at 1
+    alike the arm makes one full turn first (largest error 6.39 rad, 155 and 136 braked samples;
+    seed 0; with every child fully fitted online, 6.37 and 5.58 rad: design notes). Without the
     catch 45 s show the spin (largest error 44 rad, 1.54 rad over the last 20 s; seed 0)."""
     run = _default_run(catch, 0.5, duration=duration, identifier=identifier)
     assert run.status == "complete"
@@ -506,10 +506,10 @@ def test_detector_forgets_the_window_right_after_a_load_change(monkeypatch):
     seen = []
     original = Identifier.generation
 
-    def spy(self, Xn, t, rng, *, moved, weights=None, prior=None):
+    def spy(self, Xn, t, rng, *, moved, weights=None, prior=None, full_fits=None):
         if t.size == 100:
             seen.append(None if weights is None else weights.copy())
-        return original(self, Xn, t, rng, moved=moved, weights=weights, prior=prior)
+        return original(self, Xn, t, rng, moved=moved, weights=weights, prior=prior, full_fits=full_fits)
 
     monkeypatch.setattr(Identifier, "generation", spy)
     # ratio 50: at 20 this short setup's model fires again at 22.7 s while it re-learns
@@ -636,7 +636,7 @@ def test_detector_rescales_the_prior_by_the_least_squares_gain(monkeypatch):
     calls = []
     original = Identifier.generation
 
-    def spy(self, Xn, t, rng, *, moved, weights=None, prior=None):
+    def spy(self, Xn, t, rng, *, moved, weights=None, prior=None, full_fits=None):
         if t.size == 100:
             calls.append(
                 (
@@ -648,7 +648,7 @@ def test_detector_rescales_the_prior_by_the_least_squares_gain(monkeypatch):
                     self.config,
                 )
             )
-        return original(self, Xn, t, rng, moved=moved, weights=weights, prior=prior)
+        return original(self, Xn, t, rng, moved=moved, weights=weights, prior=prior, full_fits=full_fits)
 
     monkeypatch.setattr(Identifier, "generation", spy)
     detect = {"ratio": 50.0, "holdoff": 6.0, "discount": 0.125, "rescale": 2.0}

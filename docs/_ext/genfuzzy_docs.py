@@ -890,7 +890,8 @@ def online_bench_page() -> str:
     recorded = _bench_recorded(m, versions=False)
     c = bench["controller"]
     labels = {
-        "default": "default (2 generations per sample)",
+        "default": "default (2 generations per sample, 8 full fits of 40 children each)",
+        "previous_default": "previous default (every child fully fitted)",
         "one_generation": "default at 1 generation per sample",
         "paper_identifier": "the paper's identifier",
         "default_again": "default, again at the end",

@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._jit import HAVE_NUMBA
-from ._jit.consequents import fit_linear_jit, fit_outputs_jit
+from ._jit.consequents import fit_linear_jit, fit_outputs_given_slopes_jit, fit_outputs_jit
 from .fuzzy import normalized_firing
 
 __all__ = [
@@ -26,6 +26,8 @@ __all__ = [
     "fit_outputs",
     "fit_linear_reference",
     "fit_linear",
+    "fit_outputs_given_slopes_reference",
+    "fit_outputs_given_slopes",
 ]
 
 
@@ -139,3 +141,49 @@ def fit_linear(centers, widths, prior_outputs, prior_slopes, X, t, ridge, weight
     wts = np.ones(X.shape[0]) if weights is None else np.ascontiguousarray(weights, dtype=np.float64)
     y0, a0 = np.ascontiguousarray(y0), np.ascontiguousarray(a0)
     return fit_linear_jit(C, W, X, t, wts, y0, a0, float(ridge), float(slope_ridge))
+
+
+# ------------------------------------------------------------------------------------------------
+# First-order rules with their slopes held: only the output centers by least squares
+# ------------------------------------------------------------------------------------------------
+
+
+def fit_outputs_given_slopes_reference(centers, widths, prior_outputs, slopes, X, t, ridge, weights=None):
+    """Dense reference: (outputs (P, R), cost (P,), unfired (P,) int) of first-order rules whose
+    slopes ``slopes`` (P, R, n) are held; the outputs minimize the weighted squared error plus
+    ``lam ||y - prior_outputs||^2`` with :func:`fit_linear_reference`'s output ridge,
+    ``lam = ridge * N / (R (n + 1))`` (N the weight sum)."""
+    phi, unfired = normalized_firing(centers, widths, X)  # (P, N, R)
+    P, N, R = phi.shape
+    n = X.shape[1]
+    wts = np.ones(N) if weights is None else np.asarray(weights, dtype=np.float64)
+    neff = float(wts.sum())
+    lam = ridge * neff / (R * (n + 1)) + 1e-12
+    dx = X[None, :, None, :] - centers[:, None, :, :]  # (P, N, R, n)
+    tp = t[None, :] - np.einsum("pnr,pnr->pn", phi, np.einsum("pri,pnri->pnr", slopes, dx))
+    gram = np.einsum("pnr,pns,n->prs", phi, phi, wts)
+    gram[:, np.arange(R), np.arange(R)] += lam
+    rhs = np.einsum("pnr,pn,n->pr", phi, tp, wts) + lam * prior_outputs
+    y = np.linalg.solve(gram, rhs[..., None])[..., 0]
+    e = tp - np.einsum("pnr,pr->pn", phi, y)
+    cost = (e * e) @ wts / neff
+    return y, cost, unfired.sum(axis=1)
+
+
+def fit_outputs_given_slopes(centers, widths, prior_outputs, slopes, X, t, ridge, weights=None):
+    """Output centers of first-order rules by ridge least squares with their slopes held
+    (compiled if possible): an R-unknown fit instead of :func:`fit_linear`'s R (n + 1), the
+    online identifier's screen of its children. Same model, ridge and cost as
+    :func:`fit_linear`; see :func:`fit_outputs_given_slopes_reference` (the oracle)."""
+    C = np.ascontiguousarray(centers, dtype=np.float64)
+    W = np.ascontiguousarray(widths, dtype=np.float64)
+    X = np.ascontiguousarray(X, dtype=np.float64)
+    t = np.ascontiguousarray(t, dtype=np.float64)
+    y0 = np.ascontiguousarray(prior_outputs, dtype=np.float64)
+    A = np.ascontiguousarray(slopes, dtype=np.float64)
+    if not HAVE_NUMBA:
+        return fit_outputs_given_slopes_reference(C, W, y0, A, X, t, ridge, weights)
+    wts = np.ones(X.shape[0]) if weights is None else np.ascontiguousarray(weights, dtype=np.float64)
+    R, n = C.shape[1], C.shape[2]
+    lam = float(ridge) * float(wts.sum()) / (R * (n + 1)) + 1e-12
+    return fit_outputs_given_slopes_jit(C, W, X, t, wts, y0, A, lam)

@@ -124,6 +124,7 @@ def settings_dict(scenario: Scenario) -> dict:
                 "init": ident.init,
                 "window": loop.window,
                 "generations_per_sample": loop.generations_per_sample,
+                "online_full_fits": loop.online_full_fits,
                 "warm_generations": loop.warm_generations,
                 "online_mutation_scale": loop.online_mutation_scale,
                 "ridge_target": loop.ridge_target,

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field, fields, replace
 import numpy as np
 
 from . import fuzzy
-from .consequents import fit_linear, fit_outputs
+from .consequents import fit_linear, fit_outputs, fit_outputs_given_slopes
 from .fuzzy import LinearFuzzySystem, decode_linear, encode_linear, evaluate_linear, n_genes_linear
 from .genetic import GAConfig, GAState, ask, init_state, reevaluate, tell
 from .settings import setting, validate
@@ -484,6 +484,20 @@ def evaluate_genes(
     return cost, genes, unfired
 
 
+def _screen(children, Xn, t, config: IdentifierConfig, weights, prior, k: int):
+    """The ``k`` children of the cheapest screen cost (their outputs fitted with their slopes
+    held, toward ``prior``'s outputs or, without a prior, their own), and (cost, genes) of the
+    others with their screen fit."""
+    c, w, y, a = config.decode(children)
+    y_prior = y if prior is None else np.broadcast_to(prior[0], y.shape)
+    y_held, cost, _ = fit_outputs_given_slopes(c, w, y_prior, a, Xn, t, config.ridge, weights)
+    cost = np.where(np.isfinite(cost), cost, np.inf)
+    order = np.argsort(cost, kind="stable")
+    rest = order[k:]
+    held_genes = config.encode(c[rest], w[rest], y_held[rest], a[rest])
+    return children[order[:k]], (cost[rest], held_genes)
+
+
 @dataclass(frozen=True)
 class IdentificationResult:
     """Outcome of an offline identification run.
@@ -547,16 +561,27 @@ class Identifier:
         moved: bool,
         weights=None,
         prior=None,
+        full_fits: int | None = None,
     ) -> int:
         """One GA generation on normalized data; returns unfired samples of the best chromosome.
 
         With ``moved`` (the online window moved since the last call), the survivors (the elite
         the generation keeps) are re-evaluated on the new data first; the population members about
         to be replaced are not, their stale costs only weigh the selection of parents.
+
+        ``full_fits`` (first-order hybrid only; None: every child): the children are screened
+        by the least squares of their output centers with their slopes held
+        (:func:`~genfuzzy.consequents.fit_outputs_given_slopes`, R unknowns instead of R (n + 1))
+        and only the ``full_fits`` cheapest get the full least squares; the others enter with
+        their screen fit and its cost, the exact cost of the genes they carry. Survivors always
+        get the full fit.
         """
         cfg = self.config
         state = self.state
         children = ask(state, cfg.ga, rng)
+        held = None
+        if full_fits is not None and cfg.linear and full_fits < children.shape[0]:
+            children, held = _screen(children, Xn, t, cfg, weights, prior, full_fits)
         if moved:
             # survivors and children in one evaluation (each chromosome's cost is independent)
             elite = np.argsort(state.cost, kind="stable")[: cfg.ga.elite]
@@ -572,6 +597,9 @@ class Identifier:
             cost_c, children = cost_b[n_e:], genes_b[n_e:]
         else:
             cost_c, children, _ = evaluate_genes(children, Xn, t, cfg, weights, prior)
+        if held is not None:
+            cost_c = np.concatenate([cost_c, held[0]])
+            children = np.concatenate([children, held[1]])
         self.state = tell(state, children, cost_c, cfg.ga)
         return 0
 

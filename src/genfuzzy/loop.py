@@ -109,6 +109,14 @@ class LoopConfig:
     generations_per_sample: int = setting(
         2, key="identifier.generations_per_sample", low=0, high=1000, integer=True, doc="online (0: frozen)"
     )
+    online_full_fits: int = setting(
+        8,
+        key="identifier.online_full_fits",
+        low=1,
+        high=10**6,
+        integer=True,
+        doc="children per online generation given the full least squares (first-order hybrid)",
+    )
     warm_generations: int = setting(
         200, key="identifier.warm_generations", low=0, high=10**6, integer=True, doc="offline warm start"
     )

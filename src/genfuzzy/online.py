@@ -213,7 +213,15 @@ class OnlineIdentifier:
         ran = False
         if Xw.shape[0] >= min(config.window, 4 * spec.n_inputs):
             for g in range(config.generations_per_sample):
-                self.ident.generation(Xw, tw, ga_rng, moved=(g == 0), weights=weights, prior=self.prior)
+                self.ident.generation(
+                    Xw,
+                    tw,
+                    ga_rng,
+                    moved=(g == 0),
+                    weights=weights,
+                    prior=self.prior,
+                    full_fits=config.online_full_fits,
+                )
             self._average_prior()
             ran = True
         return ran

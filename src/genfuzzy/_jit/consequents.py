@@ -29,7 +29,7 @@ import numpy as np
 from . import HAVE_NUMBA, njit
 from .fuzzy import empty_aligned, nearest_rule
 
-__all__ = ["LANES", "fit_linear_jit", "fit_outputs_jit"]
+__all__ = ["LANES", "fit_linear_jit", "fit_outputs_given_slopes_jit", "fit_outputs_jit"]
 
 if HAVE_NUMBA:
     from numba import uint64 as _U  # unsigned offsets: no wraparound test on the index, loops vectorize
@@ -550,3 +550,119 @@ def fit_linear_jit(C, W, X, t, wts, y0, a0, ridge, slope_ridge):
             for i in range(n):
                 a_out[p, a, i] = theta[p, a * m + 1 + i]
     return y_out, a_out, cost, unf
+
+
+@njit(fastmath={"reassoc", "contract"})
+def fit_outputs_given_slopes_jit(C, W, X, t, wts, y0, A, lam):
+    """:func:`genfuzzy.consequents.fit_outputs_given_slopes`: (outputs (P, R), cost (P,), unfired (P,)).
+
+    Per chromosome: the firing, the targets less the slopes' part, the R x R weighted Gram of
+    the firing and its LU solve; ``lam`` is the outputs' ridge weight. The sums over rows may be
+    reassociated (vectorized): results agree with the reference to rounding.
+    """
+    P, R, n = C.shape
+    N = X.shape[0]
+    XT = np.empty((n, N))
+    for s in range(N):
+        for i in range(n):
+            XT[i, s] = X[s, i]
+    XP = empty_aligned(-(-n // 4) * 4 * N).reshape((-(-n // 4) * 4, N))  # inputs padded to 4
+    XP.fill(0.0)
+    for i in range(n):
+        for s in range(N):
+            XP[i, s] = XT[i, s]
+    neff = 0.0
+    for s in range(N):
+        neff += wts[s]
+    phi = empty_aligned(R * N).reshape((1, R, N))
+    tot = empty_aligned(N)
+    tp = np.empty(N)
+    lin = np.empty(N)
+    fw = np.empty((R, N))
+    G = np.empty((R, R))
+    b = np.empty(R)
+    y_out = np.empty((P, R))
+    cost = np.empty(P)
+    unf = np.empty(P, dtype=np.int64)
+    for p in range(P):
+        unf[p] = _firing_lanes(C, W, XT, XP, p, 1, phi, tot)[0]
+        f = phi[0]
+        for s in range(N):
+            tp[s] = t[s]
+        for a in range(R):
+            for s in range(N):
+                lin[s] = 0.0
+            for i in range(n):
+                ai = A[p, a, i]
+                ci = C[p, a, i]
+                x = XT[i]
+                for s in range(N):
+                    lin[s] += ai * (x[s] - ci)
+            fa = f[a]
+            for s in range(N):
+                tp[s] -= fa[s] * lin[s]
+        for a in range(R):
+            fa = f[a]
+            for s in range(N):
+                fw[a, s] = fa[s] * wts[s]
+        for a in range(R):
+            wa = fw[a]
+            acc = 0.0
+            for s in range(N):
+                acc += wa[s] * tp[s]
+            b[a] = acc + lam * y0[p, a]
+            for c in range(a, R):
+                fc = f[c]
+                acc = 0.0
+                for s in range(N):
+                    acc += wa[s] * fc[s]
+                G[a, c] = acc
+                G[c, a] = acc
+            G[a, a] += lam
+        y = _lu_small(G, b)
+        sse = 0.0
+        for s in range(N):
+            e = tp[s]
+            for a in range(R):
+                e -= f[a, s] * y[a]
+            sse += wts[s] * (e * e)
+        cost[p] = sse / neff
+        for a in range(R):
+            y_out[p, a] = y[a]
+    return y_out, cost, unf
+
+
+@njit
+def _lu_small(G, b):
+    """x with G x = b, by LU with partial pivoting on copies (NaN where G is exactly singular)."""
+    R = b.shape[0]
+    M = G.copy()
+    r = b.copy()
+    x = np.empty(R)
+    for j in range(R):
+        piv = j
+        for i in range(j + 1, R):
+            if abs(M[i, j]) > abs(M[piv, j]):
+                piv = i
+        if not (M[piv, j] != 0.0 and np.isfinite(M[piv, j])):
+            x[:] = np.nan
+            return x
+        if piv != j:
+            for v in range(R):
+                tmp = M[j, v]
+                M[j, v] = M[piv, v]
+                M[piv, v] = tmp
+            tmp = r[j]
+            r[j] = r[piv]
+            r[piv] = tmp
+        for i in range(j + 1, R):
+            g = M[i, j] / M[j, j]
+            for v in range(j + 1, R):
+                M[i, v] -= g * M[j, v]
+            r[i] -= g * r[j]
+    for j in range(R - 1, -1, -1):
+        acc = r[j]
+        for v in range(j + 1, R):
+            acc -= M[j, v] * x[v]
+        x[j] = acc / M[j, j]
+    return x
