@@ -335,6 +335,43 @@ def _cholesky_solve_lanes(G, rhs, bad):
 
 
 @njit
+def _lu_small(G, b):
+    """x with G x = b, by LU with partial pivoting on copies (NaN where a pivot is 0 or not
+    finite): the small systems' solve, and the fallback of the batched Cholesky."""
+    R = b.shape[0]
+    M = G.copy()
+    r = b.copy()
+    x = np.empty(R)
+    for j in range(R):
+        piv = j
+        for i in range(j + 1, R):
+            if abs(M[i, j]) > abs(M[piv, j]):
+                piv = i
+        if not (M[piv, j] != 0.0 and np.isfinite(M[piv, j])):
+            x[:] = np.nan
+            return x
+        if piv != j:
+            for v in range(R):
+                tmp = M[j, v]
+                M[j, v] = M[piv, v]
+                M[piv, v] = tmp
+            tmp = r[j]
+            r[j] = r[piv]
+            r[piv] = tmp
+        for i in range(j + 1, R):
+            g = M[i, j] / M[j, j]
+            for v in range(j + 1, R):
+                M[i, v] -= g * M[j, v]
+            r[i] -= g * r[j]
+    for j in range(R - 1, -1, -1):
+        acc = r[j]
+        for v in range(j + 1, R):
+            acc -= M[j, v] * x[v]
+        x[j] = acc / M[j, j]
+    return x
+
+
+@njit
 def _lu_lane(Sb, Rb, E, qidx, Pb, q, lam):
     """Lane q's system solved by LU with partial pivoting (the rare fallback of the Cholesky
     path; plain loops, which compile in a fraction of the time of numba's LAPACK bindings).
@@ -369,34 +406,11 @@ def _lu_lane(Sb, Rb, E, qidx, Pb, q, lam):
             A[i, j] = G[i, j, 0]
             A[j, i] = G[i, j, 0]
             finite &= np.isfinite(G[i, j, 0])
-    for j in range(K):
-        piv = j
-        for i in range(j + 1, K):
-            if abs(A[i, j]) > abs(A[piv, j]):
-                piv = i
-        if not finite or A[piv, j] == 0.0:
-            for v in range(K):
-                x[v] = np.nan
-            return x
-        if piv != j:
-            for v in range(K):
-                tmp = A[j, v]
-                A[j, v] = A[piv, v]
-                A[piv, v] = tmp
-            tmp = b[j]
-            b[j] = b[piv]
-            b[piv] = tmp
-        for i in range(j + 1, K):
-            f = A[i, j] / A[j, j]
-            for v in range(j + 1, K):
-                A[i, v] -= f * A[j, v]
-            b[i] -= f * b[j]
-    for j in range(K - 1, -1, -1):
-        acc = b[j]
-        for v in range(j + 1, K):
-            acc -= A[j, v] * x[v]
-        x[j] = acc / A[j, j]
-    return x
+    if not finite:
+        for v in range(K):
+            x[v] = np.nan
+        return x
+    return _lu_small(A, b)
 
 
 @njit
@@ -630,39 +644,3 @@ def fit_outputs_given_slopes_jit(C, W, X, t, wts, y0, A, lam):
         for a in range(R):
             y_out[p, a] = y[a]
     return y_out, cost, unf
-
-
-@njit
-def _lu_small(G, b):
-    """x with G x = b, by LU with partial pivoting on copies (NaN where G is exactly singular)."""
-    R = b.shape[0]
-    M = G.copy()
-    r = b.copy()
-    x = np.empty(R)
-    for j in range(R):
-        piv = j
-        for i in range(j + 1, R):
-            if abs(M[i, j]) > abs(M[piv, j]):
-                piv = i
-        if not (M[piv, j] != 0.0 and np.isfinite(M[piv, j])):
-            x[:] = np.nan
-            return x
-        if piv != j:
-            for v in range(R):
-                tmp = M[j, v]
-                M[j, v] = M[piv, v]
-                M[piv, v] = tmp
-            tmp = r[j]
-            r[j] = r[piv]
-            r[piv] = tmp
-        for i in range(j + 1, R):
-            g = M[i, j] / M[j, j]
-            for v in range(j + 1, R):
-                M[i, v] -= g * M[j, v]
-            r[i] -= g * r[j]
-    for j in range(R - 1, -1, -1):
-        acc = r[j]
-        for v in range(j + 1, R):
-            acc -= M[j, v] * x[v]
-        x[j] = acc / M[j, j]
-    return x
