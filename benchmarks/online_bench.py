@@ -33,7 +33,12 @@ CONTROLLERS = {
 }
 GROWTH = {"window": (100, 200, 400, 800, 1600), "rules": (5, 10, 20, 40), "inputs": (4, 5, 6, 7, 8)}
 #: The parts of a sample timed in section 6 (functions the identifier calls, by module attribute).
-PARTS = {"least_squares": "fit_linear", "screen": "fit_outputs_given_slopes", "ga_ask": "ask", "ga_tell": "tell"}
+PARTS = {
+    "least_squares": "fit_linear",
+    "screen": "fit_outputs_given_slopes",
+    "ga_ask": "ask",
+    "ga_tell": "tell",
+}
 
 
 def _mapping(quick: bool, identifier: dict | None = None) -> dict:

@@ -93,7 +93,14 @@ def test_bench_quick(tmp_path):
         assert all(_positive(run[k]) for k in ("median_ms", "p99_ms", "max_ms"))
         assert run["median_ms"] <= run["p99_ms"] <= run["max_ms"]
     parts = ctrl["split"]["parts_ms"]
-    assert set(parts) == {"least_squares", "screen", "ga_ask", "ga_tell", "rest_of_learning", "rest_of_sample"}
+    assert set(parts) == {
+        "least_squares",
+        "screen",
+        "ga_ask",
+        "ga_tell",
+        "rest_of_learning",
+        "rest_of_sample",
+    }
     assert _positive(parts["least_squares"]) and _positive(parts["ga_ask"])
     assert set(ctrl["targets"]) == {
         "median_at_most_2ms",

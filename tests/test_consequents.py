@@ -5,9 +5,9 @@ from genfuzzy._jit import HAVE_NUMBA
 from genfuzzy.consequents import (
     fit_linear,
     fit_linear_reference,
+    fit_outputs,
     fit_outputs_given_slopes,
     fit_outputs_given_slopes_reference,
-    fit_outputs,
     fit_outputs_reference,
     normalized_firing,
 )

@@ -363,7 +363,9 @@ def test_screened_generation_fits_the_cheapest_screens_and_all_is_the_full_fit()
     children = ask(result.state, cfg.ga, np.random.default_rng(7))
     c, w, y, a = cfg.decode(children)
     _, _, y0, _ = cfg.decode(Identifier(cfg, result.scaling, result.state).state.best_genes)
-    y_held, screen, _ = fit_outputs_given_slopes(c, w, np.broadcast_to(y0, y.shape), a, Xn, tw, cfg.ridge, weights)
+    y_held, screen, _ = fit_outputs_given_slopes(
+        c, w, np.broadcast_to(y0, y.shape), a, Xn, tw, cfg.ridge, weights
+    )
     rest = np.argsort(screen, kind="stable")[4:]
     held = cfg.encode(c[rest], w[rest], y_held[rest], a[rest])
     for g, cost in zip(held, screen[rest], strict=True):
