@@ -352,17 +352,14 @@ def test_screened_generation_fits_the_cheapest_screens_and_all_is_the_full_fit()
     _, every, *_ = _screen_case(None)
     _, forty, *_ = _screen_case(40)
     assert np.array_equal(every.genes, forty.genes) and np.array_equal(every.cost, forty.cost)
-    _, four, *_ = _screen_case(4)
-    assert not np.array_equal(every.genes, four.genes)
-    # the screened children are there, unchanged but for their outputs
     cfg, state, Xn, tw, weights = _screen_case(4)
-    from genfuzzy.identification import Identifier
-
+    assert not np.array_equal(every.genes, state.genes)
+    # the screened children are there, unchanged but for their outputs
     X, t = _data(cfg.regressor, duration=20.0)
     result = identify(X, t, cfg, 3, 2, snapshot_at=())
     children = ask(result.state, cfg.ga, np.random.default_rng(7))
     c, w, y, a = cfg.decode(children)
-    _, _, y0, _ = cfg.decode(Identifier(cfg, result.scaling, result.state).state.best_genes)
+    _, _, y0, _ = cfg.decode(result.state.best_genes)
     y_held, screen, _ = fit_outputs_given_slopes(
         c, w, np.broadcast_to(y0, y.shape), a, Xn, tw, cfg.ridge, weights
     )
@@ -370,6 +367,6 @@ def test_screened_generation_fits_the_cheapest_screens_and_all_is_the_full_fit()
     held = cfg.encode(c[rest], w[rest], y_held[rest], a[rest])
     for g, cost in zip(held, screen[rest], strict=True):
         hit = np.flatnonzero((state.genes == g).all(axis=1))
-        if hit.size:  # a child ranked among the weakest is overwritten by a later one only
+        if hit.size:  # each held child found in the population carries its screen cost
             assert state.cost[hit[0]] == cost
     assert sum((state.genes == g).all(axis=1).any() for g in held) >= 30

@@ -125,6 +125,19 @@ def fit_outputs_jit(C, W, Y0, X, t, lam):
     return Y, cost, unf
 
 
+@njit
+def _padded_inputs(XT):
+    """``XT`` (n, N) with zero rows added up to a multiple of four inputs, 64-byte aligned: the
+    layout :func:`_firing_lanes` reads."""
+    n, N = XT.shape
+    XP = empty_aligned(-(-n // 4) * 4 * N).reshape((-(-n // 4) * 4, N))
+    XP.fill(0.0)
+    for i in range(n):
+        for s in range(N):
+            XP[i, s] = XT[i, s]
+    return XP
+
+
 @njit(fastmath={"contract"})
 def _firing_lanes(C, W, XT, XP, p0, pb, phi, tot):
     """phi[q] (R, N): normalized firing of chromosome p0 + q (q < pb); returns unfired counts.
@@ -486,11 +499,7 @@ def fit_linear_jit(C, W, X, t, wts, y0, a0, ridge, slope_ridge):
     bad = np.empty(L, dtype=np.bool_)
     pred = empty_aligned(N)
     Tp = np.empty((m, R))
-    XP = empty_aligned(-(-n // 4) * 4 * N).reshape((-(-n // 4) * 4, N))  # inputs padded to 4
-    XP.fill(0.0)
-    for i in range(n):
-        for s in range(N):
-            XP[i, s] = XT[i, s]
+    XP = _padded_inputs(XT)
     ZcT = empty_aligned(n * N).reshape((n, N))  # x - xbar, input-major
     for i in range(n):
         for s in range(N):
@@ -580,11 +589,7 @@ def fit_outputs_given_slopes_jit(C, W, X, t, wts, y0, A, lam):
     for s in range(N):
         for i in range(n):
             XT[i, s] = X[s, i]
-    XP = empty_aligned(-(-n // 4) * 4 * N).reshape((-(-n // 4) * 4, N))  # inputs padded to 4
-    XP.fill(0.0)
-    for i in range(n):
-        for s in range(N):
-            XP[i, s] = XT[i, s]
+    XP = _padded_inputs(XT)
     neff = 0.0
     for s in range(N):
         neff += wts[s]
