@@ -20,24 +20,30 @@ import time
 
 import numpy as np
 
-from genfuzzy import identification, online
+from genfuzzy import consequents, identification, online
 from genfuzzy.loop import run_online
 from genfuzzy.scenarios import scenario_from_mapping
 
 #: The controllers of section 6: name -> identifier settings over the default.
 CONTROLLERS = {
     "default": {},
-    "previous_default": {"online_full_fits": 40},
+    "previous_default": {},
+    "every_child_fitted": {"online_full_fits": 40},
     "one_generation": {"generations_per_sample": 1},
     "paper_identifier": {"preset": "paper"},
 }
+#: The controllers run without the sliding sums (every fit passes over the window's rows): the
+#: default before them, and the default before the children's screen.
+UNSLID = ("previous_default", "every_child_fitted")
 GROWTH = {"window": (100, 200, 400, 800, 1600), "rules": (5, 10, 20, 40), "inputs": (4, 5, 6, 7, 8)}
 #: The parts of a sample timed in section 6 (functions the identifier calls, by module attribute).
 PARTS = {
-    "least_squares": "fit_linear",
-    "screen": "fit_outputs_given_slopes",
-    "ga_ask": "ask",
-    "ga_tell": "tell",
+    "least_squares": (identification, "fit_linear_keep"),
+    "survivors_from_sums": (identification, "_refit"),
+    "sums_slide": (consequents.SlidingStats, "slide"),
+    "screen": (identification, "fit_outputs_given_slopes"),
+    "ga_ask": (identification, "ask"),
+    "ga_tell": (identification, "tell"),
 }
 
 
@@ -54,9 +60,13 @@ def _mapping(quick: bool, identifier: dict | None = None) -> dict:
     return {"duration": 40.0, "identifier": ident}
 
 
-def _run(mapping: dict, name: str) -> dict:
+def _run(mapping: dict, name: str, sliding: bool = True) -> dict:
     scenario = scenario_from_mapping(mapping, name=name)
-    result = run_online(scenario.loop, scenario.seed)
+    online.OnlineIdentifier.sliding = sliding
+    try:
+        result = run_online(scenario.loop, scenario.seed)
+    finally:
+        online.OnlineIdentifier.sliding = True
     ms = result.sample_times.summary()
     return {
         "samples": result.n,
@@ -104,8 +114,8 @@ def _split(quick: bool) -> dict:
     """ms per sample of each part of the default's sample (timers around the functions)."""
     timers = _Timers()
     timers.wrap(online.OnlineIdentifier, "learn", "learning", gate=True)
-    for name, attr in PARTS.items():
-        timers.wrap(identification, attr, name)
+    for name, (owner, attr) in PARTS.items():
+        timers.wrap(owner, attr, name)
     try:
         scenario = scenario_from_mapping(_mapping(quick), name="bench-split")
         result = run_online(scenario.loop, scenario.seed)
@@ -119,8 +129,10 @@ def _split(quick: bool) -> dict:
     return {
         "ms_per_sample": result.ms_per_sample,
         "parts_ms": parts,
-        "note": "mean ms per sample, inside the identifier's learn (the least squares, the GA's ask "
-        "and tell, the rest of learning: decoding, the detector, the prior) and outside it (the "
+        "note": "mean ms per sample, inside the identifier's learn (the least squares passing over "
+        "the window's rows, the survivors refitted from their sliding sums, the sums' slide, the "
+        "children's screen, the GA's ask and tell, the rest of learning: decoding, the detector, "
+        "the prior) and outside it (the "
         "plant, the sensor, histories, the controller's query, logging); the warm start is not "
         "in a sample; the timers add about a microsecond per call",
     }
@@ -129,7 +141,7 @@ def _split(quick: bool) -> dict:
 def bench_controller(quick: bool, log) -> dict:
     runs = {}
     for name, identifier in [*CONTROLLERS.items(), ("default_again", {})]:
-        runs[name] = _run(_mapping(quick, identifier=identifier), f"bench-{name}")
+        runs[name] = _run(_mapping(quick, identifier=identifier), f"bench-{name}", name not in UNSLID)
         log(f"[6] {name}: median {runs[name]['median_ms']:.3f} ms, p99 {runs[name]['p99_ms']:.3f} ms")
     split = _split(quick)
     log(f"[6] split {split['parts_ms']}")
@@ -137,6 +149,7 @@ def bench_controller(quick: bool, log) -> dict:
     return {
         "scenario": _mapping(quick),
         "controllers": CONTROLLERS,
+        "without_sliding_sums": list(UNSLID),
         "runs": runs,
         "split": split,
         "default_over_paper_identifier_median": d["median_ms"] / o["median_ms"],

@@ -84,6 +84,7 @@ def test_bench_quick(tmp_path):
     assert set(ctrl["runs"]) == {
         "default",
         "previous_default",
+        "every_child_fitted",
         "one_generation",
         "paper_identifier",
         "default_again",
@@ -95,6 +96,8 @@ def test_bench_quick(tmp_path):
     parts = ctrl["split"]["parts_ms"]
     assert set(parts) == {
         "least_squares",
+        "survivors_from_sums",
+        "sums_slide",
         "screen",
         "ga_ask",
         "ga_tell",
@@ -102,6 +105,7 @@ def test_bench_quick(tmp_path):
         "rest_of_sample",
     }
     assert _positive(parts["least_squares"]) and _positive(parts["ga_ask"])
+    assert _positive(parts["survivors_from_sums"]) and _positive(parts["sums_slide"])
     assert set(ctrl["targets"]) == {
         "median_at_most_2ms",
         "p99_at_most_5ms",

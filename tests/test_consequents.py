@@ -3,12 +3,15 @@ import pytest
 
 from genfuzzy._jit import HAVE_NUMBA
 from genfuzzy.consequents import (
+    SlidingStats,
     fit_linear,
+    fit_linear_keep,
     fit_linear_reference,
     fit_outputs,
     fit_outputs_given_slopes,
     fit_outputs_given_slopes_reference,
     fit_outputs_reference,
+    linear_stats_reference,
     normalized_firing,
 )
 
@@ -379,3 +382,133 @@ def test_outputs_given_slopes_at_the_full_fits_slopes_is_the_full_fit():
     full = cost * weights.sum() + lam * ((y - Y0) ** 2).sum(1) + 0.3 * lam * ((a - A0) ** 2).sum((1, 2))
     held = co * weights.sum() + lam * ((yo - Y0) ** 2).sum(1)
     assert np.all(held >= full * (1 - 1e-12))
+
+
+# ------------------------------------------------------------------------------------------------
+# The sliding sums of the online first-order fits
+# ------------------------------------------------------------------------------------------------
+
+
+def _ante(C, W):
+    return np.concatenate([C.reshape(C.shape[0], -1), W.reshape(W.shape[0], -1)], axis=1)
+
+
+@pytest.mark.skipif(not HAVE_NUMBA, reason="the sliding sums are the compiled path's")
+@pytest.mark.parametrize("weighted", [False, True])
+def test_fit_keep_sums_are_their_definition_and_its_fit_the_reference(weighted):
+    """The sums a full fit leaves equal their dense definition, and centering on any fixed point
+    instead of the rows' mean gives the reference's fit to rounding."""
+    rng = np.random.default_rng(30)
+    C, W, Y0, A0, X, t = _linear_case(rng, P=7, R=5, n=4, N=150)
+    weights = rng.uniform(0.2, 1.0, 150) if weighted else None
+    center = np.array([0.5, 0.1, 0.9, 0.4])
+    y, a, cost, unf, S, Rr = fit_linear_keep(C, W, Y0, A0, X, t, 0.1, weights, 0.3, center)
+    S_ref, R_ref = linear_stats_reference(C, W, X, t, np.ones(150) if weights is None else weights, center)
+    np.testing.assert_allclose(S, S_ref, rtol=1e-12, atol=1e-12 * np.abs(S_ref).max())
+    np.testing.assert_allclose(Rr, R_ref, rtol=1e-12, atol=1e-12 * np.abs(R_ref).max())
+    _assert_linear_close((y, a, cost, unf), fit_linear_reference(C, W, Y0, A0, X, t, 0.1, weights, 0.3), 1e-8)
+
+
+def _slid(rng, P, R, n, N, steps, discount_at=(), forget=1.0, start=None):
+    """Stats of a window of N rows moved ``steps`` rows (a discount of 0.3 at ``discount_at``,
+    every row's weight times ``forget`` per step); returns (stats, C, W, rows, targets, weights)."""
+    C, W, Y0, A0, X, t = _linear_case(rng, P=P, R=R, n=n, N=N + steps, width=(0.4, 1.6))
+    start = N if start is None else start  # rows held at first (fewer: the window fills up)
+    center = X[:start].mean(axis=0)
+    wts = np.ones(start)
+    stats = SlidingStats(P, R, n, center, max_age=10**6)
+    _, _, _, _, S, Rr = fit_linear_keep(C, W, Y0, A0, X[:start], t[:start], 0.1, None, 1.0, center)
+    stats.store(np.arange(P), _ante(C, W), S, Rr)
+    lo, hi = 0, start
+    for k in range(steps):
+        scale = forget * (0.3 if k in discount_at else 1.0)
+        if hi - lo == N:
+            stats.slide(X[hi], t[hi], 1.0, X[lo], t[lo], wts[0], scale)
+            wts, lo = wts[1:], lo + 1
+        else:
+            stats.slide(X[hi], t[hi], 1.0, np.zeros(n), 0.0, 0.0, scale)
+        wts = np.r_[wts * scale, 1.0]
+        hi += 1
+    return stats, C, W, Y0, A0, X[lo:hi], t[lo:hi], wts
+
+
+@pytest.mark.skipif(not HAVE_NUMBA, reason="the sliding sums are the compiled path's")
+@pytest.mark.parametrize(
+    "case",
+    [
+        dict(),
+        dict(discount_at=(3, 40)),
+        dict(forget=0.99),
+        dict(start=20),  # the window fills up first
+        dict(R=10, n=6, N=400, steps=120, discount_at=(50,)),  # the default identifier's shapes
+    ],
+)
+def test_slid_sums_are_the_sums_of_the_moved_window(case):
+    """After rows enter and leave (and discounts and forgetting scale the rest), the sums are
+    their definition on the window as it is, and their fit is the dense reference's on its rows."""
+    args = dict(P=6, R=4, n=3, N=60, steps=90) | case
+    rng = np.random.default_rng(31)
+    stats, C, W, Y0, A0, X, t, wts = _slid(rng, **args)
+    S_ref, R_ref = linear_stats_reference(C, W, X, t, wts, stats.center)
+    np.testing.assert_allclose(stats.S, S_ref, rtol=1e-10, atol=1e-11 * np.abs(S_ref).max())
+    np.testing.assert_allclose(stats.Rr, R_ref, rtol=1e-10, atol=1e-11 * np.abs(R_ref).max())
+    y, a, cost = stats.fit(np.arange(C.shape[0]), C, Y0, A0, float(wts @ t**2), float(wts.sum()), 0.1, 0.3)
+    y_ref, a_ref, c_ref, _ = fit_linear_reference(C, W, Y0, A0, X, t, 0.1, wts, 0.3)
+    scale = max(np.abs(y_ref).max(), np.abs(a_ref).max())
+    np.testing.assert_allclose(y, y_ref, rtol=1e-8, atol=1e-8 * scale)
+    np.testing.assert_allclose(a, a_ref, rtol=1e-8, atol=1e-8 * scale)
+    np.testing.assert_allclose(cost, c_ref, rtol=1e-8)
+
+
+@pytest.mark.skipif(not HAVE_NUMBA, reason="the sliding sums are the compiled path's")
+def test_fit_from_sums_takes_the_lu_fallback_and_keeps_small_costs():
+    """An indefinite system (negative weights, as in the Cholesky fallback's test) is solved by LU
+    from the sums too; a near-exact model keeps its small cost despite the expanded form."""
+    rng = np.random.default_rng(16)
+    C, W, Y0, A0, X, t = _linear_case(rng, P=6, R=3, n=2, N=50, width=(0.8, 1.6))
+    weights = np.ones(50)
+    weights[:2] = -8.0
+    center = X.mean(axis=0)
+    *_, S, Rr = fit_linear_keep(C, W, Y0, A0, X, t, 0.1, weights, 1.0, center)
+    stats = SlidingStats(6, 3, 2, center, 10)  # the reference's slope ridge is 1
+    stats.store(np.arange(6), _ante(C, W), S, Rr)
+    y, a, _ = stats.fit(np.arange(6), C, Y0, A0, float(weights @ t**2), float(weights.sum()), 0.1, 1.0)
+    y_ref, a_ref, G = _dense_normal_equations(C, W, Y0, A0, X, t, 0.1, weights)
+    assert (np.linalg.eigvalsh(G).min(axis=1) < 0).any()
+    np.testing.assert_allclose(y, y_ref, rtol=1e-8, atol=1e-8)
+    np.testing.assert_allclose(a, a_ref, rtol=1e-8, atol=1e-8)
+    # targets a first-order model reaches up to 1e-4 noise: the cost is ~1e-8 of t't / N
+    C, W, Y0, A0, X, _ = _linear_case(rng, P=3, R=4, n=3, N=300)
+    t = 10.0 + X @ np.array([1.0, -2.0, 0.5]) + rng.normal(0, 1e-4, 300)
+    center = X.mean(axis=0)
+    *_, S, Rr = fit_linear_keep(C, W, Y0, A0, X, t, 1e-6, None, 1.0, center)
+    stats = SlidingStats(3, 4, 3, center, 10)
+    stats.store(np.arange(3), _ante(C, W), S, Rr)
+    _, _, cost = stats.fit(np.arange(3), C, Y0, A0, float(t @ t), 300.0, 1e-6, 1.0)
+    _, _, c_ref, _ = fit_linear_reference(C, W, Y0, A0, X, t, 1e-6, None, 1.0)
+    assert c_ref.max() < 1e-7 * (t @ t) / 300
+    np.testing.assert_allclose(cost, c_ref, rtol=1e-3)
+
+
+def test_sliding_stats_hold_only_their_own_antecedents_and_age():
+    """A row's sums count only for the antecedents they were computed for, for max_age slides."""
+    rng = np.random.default_rng(32)
+    C, W, *_ = _linear_case(rng, P=4, R=3, n=2)
+    genes = np.concatenate([_ante(C, W), rng.normal(size=(4, 9))], axis=1)  # the consequents differ freely
+    stats = SlidingStats(4, 3, 2, np.zeros(2), max_age=2)
+    assert not stats.valid(np.arange(4), genes).any()
+    stats.store(np.array([0, 2]), genes[[0, 2]], np.zeros((2, 6, 6)), np.zeros((2, 3, 3)))
+    assert stats.valid(np.arange(4), genes).tolist() == [True, False, True, False]
+    other = genes.copy()
+    other[0, 1] += 1e-12
+    other[2, -1] += 1.0
+    assert stats.valid(np.arange(4), other).tolist() == [False, False, True, False]
+    for _ in range(3):
+        if HAVE_NUMBA:
+            stats.slide(np.zeros(2), 0.0, 1.0, np.zeros(2), 0.0, 0.0, 1.0)
+        else:
+            stats.age[[0, 2]] += 1
+    assert not stats.valid(np.arange(4), genes).any()
+    stats.store(np.array([2]), genes[[2]], np.zeros((1, 6, 6)), np.zeros((1, 3, 3)))
+    stats.drop(np.array([2]))
+    assert not stats.valid(np.arange(4), genes).any()

@@ -43,7 +43,8 @@ def compute():
     # the kernels themselves (their Python twins with numba off), beside the dispatch
     out["cost_kernel"] = jit.fuzzy.cost_jit(c, w, y, x, t)[0]
     out["evaluate_linear_kernel"] = jit.fuzzy.evaluate_linear_jit(c, w, y, a, x)[0]
-    fitted = jit.consequents.fit_linear_jit(c, w, x, t, np.ones(N), y, a, 1e-3, 1.0)
+    none = np.empty((0, 0, 0))
+    fitted = jit.consequents.fit_linear_jit(c, w, x, t, np.ones(N), y, a, 1e-3, 1.0, np.empty(0), none, none)
     out["fit_linear_kernel"] = np.concatenate([v.ravel() for v in fitted])
     config = genetic.GAConfig(population=8, elite=2)
     genes = rng.uniform(-0.8, 0.8, (8, 5))

@@ -197,10 +197,12 @@ def test_forgetting_weighs_rows_by_their_age(monkeypatch):
     seen = []
     original = Identifier.generation
 
-    def spy(self, Xn, t, rng, *, moved, weights=None, prior=None, full_fits=None):
+    def spy(self, Xn, t, rng, *, moved, weights=None, prior=None, full_fits=None, stats=None):
         if t.size == 40:  # the online window (the warm start's offline generations have more rows)
             seen.append((t.copy(), None if weights is None else weights.copy()))
-        return original(self, Xn, t, rng, moved=moved, weights=weights, prior=prior, full_fits=full_fits)
+        return original(
+            self, Xn, t, rng, moved=moved, weights=weights, prior=prior, full_fits=full_fits, stats=stats
+        )
 
     monkeypatch.setattr(Identifier, "generation", spy)
     res = run_online(sc.loop, 0)
@@ -221,10 +223,12 @@ def test_forgetting_off_passes_no_weights(monkeypatch):
     seen = []
     original = Identifier.generation
 
-    def spy(self, Xn, t, rng, *, moved, weights=None, prior=None, full_fits=None):
+    def spy(self, Xn, t, rng, *, moved, weights=None, prior=None, full_fits=None, stats=None):
         if t.size == 40:
             seen.append(weights)
-        return original(self, Xn, t, rng, moved=moved, weights=weights, prior=prior, full_fits=full_fits)
+        return original(
+            self, Xn, t, rng, moved=moved, weights=weights, prior=prior, full_fits=full_fits, stats=stats
+        )
 
     monkeypatch.setattr(Identifier, "generation", spy)
     run_online(_scenario(duration=4.0).loop, 0)
@@ -506,10 +510,12 @@ def test_detector_forgets_the_window_right_after_a_load_change(monkeypatch):
     seen = []
     original = Identifier.generation
 
-    def spy(self, Xn, t, rng, *, moved, weights=None, prior=None, full_fits=None):
+    def spy(self, Xn, t, rng, *, moved, weights=None, prior=None, full_fits=None, stats=None):
         if t.size == 100:
             seen.append(None if weights is None else weights.copy())
-        return original(self, Xn, t, rng, moved=moved, weights=weights, prior=prior, full_fits=full_fits)
+        return original(
+            self, Xn, t, rng, moved=moved, weights=weights, prior=prior, full_fits=full_fits, stats=stats
+        )
 
     monkeypatch.setattr(Identifier, "generation", spy)
     # ratio 50: at 20 this short setup's model fires again at 22.7 s while it re-learns
@@ -636,7 +642,7 @@ def test_detector_rescales_the_prior_by_the_least_squares_gain(monkeypatch):
     calls = []
     original = Identifier.generation
 
-    def spy(self, Xn, t, rng, *, moved, weights=None, prior=None, full_fits=None):
+    def spy(self, Xn, t, rng, *, moved, weights=None, prior=None, full_fits=None, stats=None):
         if t.size == 100:
             calls.append(
                 (
@@ -648,7 +654,9 @@ def test_detector_rescales_the_prior_by_the_least_squares_gain(monkeypatch):
                     self.config,
                 )
             )
-        return original(self, Xn, t, rng, moved=moved, weights=weights, prior=prior, full_fits=full_fits)
+        return original(
+            self, Xn, t, rng, moved=moved, weights=weights, prior=prior, full_fits=full_fits, stats=stats
+        )
 
     monkeypatch.setattr(Identifier, "generation", spy)
     detect = {"ratio": 50.0, "holdoff": 6.0, "discount": 0.125, "rescale": 2.0}

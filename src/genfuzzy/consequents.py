@@ -18,7 +18,13 @@ from __future__ import annotations
 import numpy as np
 
 from ._jit import HAVE_NUMBA
-from ._jit.consequents import fit_linear_jit, fit_outputs_given_slopes_jit, fit_outputs_jit
+from ._jit.consequents import (
+    fit_linear_jit,
+    fit_linear_stats_jit,
+    fit_outputs_given_slopes_jit,
+    fit_outputs_jit,
+    slide_linear_stats_jit,
+)
 from .fuzzy import normalized_firing
 
 __all__ = [
@@ -28,6 +34,9 @@ __all__ = [
     "fit_linear",
     "fit_outputs_given_slopes_reference",
     "fit_outputs_given_slopes",
+    "fit_linear_keep",
+    "linear_stats_reference",
+    "SlidingStats",
 ]
 
 
@@ -140,7 +149,8 @@ def fit_linear(centers, widths, prior_outputs, prior_slopes, X, t, ridge, weight
         return fit_linear_reference(C, W, y0, a0, X, t, ridge, weights, slope_ridge)
     wts = np.ones(X.shape[0]) if weights is None else np.ascontiguousarray(weights, dtype=np.float64)
     y0, a0 = np.ascontiguousarray(y0), np.ascontiguousarray(a0)
-    return fit_linear_jit(C, W, X, t, wts, y0, a0, float(ridge), float(slope_ridge))
+    none = np.empty((0, 0, 0))
+    return fit_linear_jit(C, W, X, t, wts, y0, a0, float(ridge), float(slope_ridge), np.empty(0), none, none)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -187,3 +197,125 @@ def fit_outputs_given_slopes(centers, widths, prior_outputs, slopes, X, t, ridge
     R, n = C.shape[1], C.shape[2]
     lam = float(ridge) * float(wts.sum()) / (R * (n + 1)) + 1e-12
     return fit_outputs_given_slopes_jit(C, W, X, t, wts, y0, A, lam)
+
+
+# ------------------------------------------------------------------------------------------------
+# First-order fits on a sliding window: each chromosome's sums moved by one row per sample
+# ------------------------------------------------------------------------------------------------
+
+
+def linear_stats_reference(centers, widths, X, t, weights, center):
+    """Dense reference of :class:`SlidingStats`' sums of chromosomes (E, R, n) on rows ``X``:
+    ``S`` (E, R (R + 1) / 2, m (m + 1) / 2), sum_s w_s phi_L phi_M z_u z_v over pairs L <= M and
+    monomials u <= v of z = [1, x - center] (m = n + 1), and ``Rr`` (E, R, m), sum_s w_s phi_L t_s z_u."""
+    phi, _ = normalized_firing(centers, widths, X)  # (E, N, R)
+    N, n = X.shape
+    z = np.concatenate([np.ones((N, 1)), X - center], axis=1)
+    L, M = np.triu_indices(centers.shape[1])
+    u, v = np.triu_indices(n + 1)
+    S = np.einsum("s,esk,sj->ekj", weights, phi[:, :, L] * phi[:, :, M], z[:, u] * z[:, v])
+    Rr = np.einsum("s,esr,su->eru", weights * t, phi, z)
+    return S, Rr
+
+
+class SlidingStats:
+    """Each population row's first-order least-squares sums on the online window, moved by one row
+    per sample, so a chromosome whose antecedents did not change is refitted without a pass over
+    the window's rows.
+
+    A row of the population holds sums only while its antecedents are the ones they were computed
+    for (checked at every use) and for at most ``max_age`` slides, after which it is fitted from
+    the rows again (the rounding of the updates never accumulates past that). ``center`` (n,) is
+    the fixed center of z = [1, x - center] of every fit that uses or fills these sums.
+    """
+
+    def __init__(self, population: int, n_rules: int, n_inputs: int, center, max_age: int):
+        m = n_inputs + 1
+        self.center = np.ascontiguousarray(center, dtype=np.float64)
+        self.n_ante = 2 * n_rules * n_inputs
+        self.shape = (n_rules, n_inputs)
+        self.ante = np.full((population, self.n_ante), np.nan)
+        self.S = np.zeros((population, n_rules * (n_rules + 1) // 2, m * (m + 1) // 2))
+        self.Rr = np.zeros((population, n_rules, m))
+        self.age = np.zeros(population, dtype=np.int64)
+        self.max_age = int(max_age)
+
+    def valid(self, rows, genes) -> np.ndarray:
+        """Which of the population ``rows`` hold sums for their ``genes``' antecedents."""
+        rows = np.asarray(rows)
+        same = np.all(self.ante[rows] == genes[:, : self.n_ante], axis=1)
+        return same & (self.age[rows] <= self.max_age)
+
+    def store(self, rows, genes, S, Rr) -> None:
+        """Rows ``rows`` now hold the sums ``S``, ``Rr`` of ``genes``' antecedents (age 0)."""
+        self.ante[rows] = genes[:, : self.n_ante]
+        self.S[rows] = S
+        self.Rr[rows] = Rr
+        self.age[rows] = 0
+
+    def drop(self, rows) -> None:
+        self.ante[rows] = np.nan
+
+    def slide(self, x_new, t_new, w_new, x_old, t_old, w_old, scale) -> None:
+        """The window drops ``x_old`` (weight ``w_old``, 0 for none), scales its other rows' weights
+        by ``scale`` and takes ``x_new`` (weight ``w_new``): every held row's sums follow."""
+        rows = np.flatnonzero(~np.isnan(self.ante[:, 0]))
+        slide_linear_stats_jit(
+            rows,
+            self.ante,
+            self.S,
+            self.Rr,
+            self.center,
+            x_new,
+            float(t_new),
+            float(w_new),
+            x_old,
+            float(t_old),
+            float(w_old),
+            float(scale),
+        )
+        self.age[rows] += 1
+
+    def fit(self, rows, centers, prior_outputs, prior_slopes, tt, neff, ridge, slope_ridge):
+        """(outputs (E, R), slopes (E, R, n), cost (E,)) of the population ``rows`` from their sums,
+        as :func:`fit_linear` on the window's rows gives to rounding; ``tt`` = sum w t^2 and
+        ``neff`` = sum w are the window's."""
+        return fit_linear_stats_jit(
+            np.ascontiguousarray(centers, dtype=np.float64),
+            self.S[rows],
+            self.Rr[rows],
+            self.center,
+            np.ascontiguousarray(prior_outputs, dtype=np.float64),
+            np.ascontiguousarray(prior_slopes, dtype=np.float64),
+            float(tt),
+            float(neff),
+            float(ridge),
+            float(slope_ridge),
+        )
+
+
+def fit_linear_keep(centers, widths, prior_outputs, prior_slopes, X, t, ridge, weights, slope_ridge, center):
+    """:func:`fit_linear` centered on ``center`` (compiled path only), with every chromosome's
+    :class:`SlidingStats` sums: (outputs, slopes, cost, unfired, S, Rr)."""
+    C = np.ascontiguousarray(centers, dtype=np.float64)
+    W = np.ascontiguousarray(widths, dtype=np.float64)
+    P, R, n = C.shape
+    m = n + 1
+    wts = np.ones(X.shape[0]) if weights is None else np.ascontiguousarray(weights, dtype=np.float64)
+    S = np.empty((P, R * (R + 1) // 2, m * (m + 1) // 2))
+    Rr = np.empty((P, R, m))
+    out = fit_linear_jit(
+        C,
+        W,
+        np.ascontiguousarray(X, dtype=np.float64),
+        np.ascontiguousarray(t, dtype=np.float64),
+        wts,
+        np.ascontiguousarray(prior_outputs, dtype=np.float64),
+        np.ascontiguousarray(prior_slopes, dtype=np.float64),
+        float(ridge),
+        float(slope_ridge),
+        np.ascontiguousarray(center, dtype=np.float64),
+        S,
+        Rr,
+    )
+    return (*out, S, Rr)

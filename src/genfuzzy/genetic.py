@@ -42,6 +42,7 @@ __all__ = [
     "ask",
     "ask_reference",
     "tell",
+    "replaced_rows",
     "reevaluate",
     "minimize",
     "cost_to_weight",
@@ -676,6 +677,11 @@ def _order(cost: np.ndarray) -> np.ndarray:
     return np.argsort(cost, kind="stable")
 
 
+def replaced_rows(state: GAState, config: GAConfig) -> np.ndarray:
+    """The rows :func:`tell` overwrites, in order: child ``j`` goes to row ``replaced_rows(...)[j]``."""
+    return _order(state.cost)[config.elite :]
+
+
 def tell(state: GAState, children: np.ndarray, children_cost: np.ndarray, config: GAConfig) -> GAState:
     """The next generation: the ``elite`` cheapest rows stay in place, children overwrite the rest.
 
@@ -704,7 +710,7 @@ def tell(state: GAState, children: np.ndarray, children_cost: np.ndarray, config
         raise ValueError(
             f"state has {state.genes.shape[0]} chromosomes but config.population = {config.population}"
         )
-    replaced = _order(state.cost)[config.elite :]
+    replaced = replaced_rows(state, config)
     if HAVE_NUMBA:  # one pass writing each row once (a copy, then a scatter, writes more)
         genes, cost = _kernels.replace_rows(state.genes, state.cost, children, children_cost, replaced)
     else:

@@ -27,9 +27,9 @@ from dataclasses import dataclass, field, fields, replace
 import numpy as np
 
 from . import fuzzy
-from .consequents import fit_linear, fit_outputs, fit_outputs_given_slopes
+from .consequents import SlidingStats, fit_linear, fit_linear_keep, fit_outputs, fit_outputs_given_slopes
 from .fuzzy import LinearFuzzySystem, decode_linear, encode_linear, evaluate_linear, n_genes_linear
-from .genetic import GAConfig, GAState, ask, init_state, reevaluate, tell
+from .genetic import GAConfig, GAState, ask, init_state, reevaluate, replaced_rows, tell
 from .settings import setting, validate
 
 __all__ = [
@@ -498,6 +498,36 @@ def _screen(children, Xn, t, config: IdentifierConfig, weights, prior, k: int):
     return children[order[:k]], (cost[rest], held_genes)
 
 
+def _evaluate(genes, Xn, t, config: IdentifierConfig, weights, prior, stats):
+    """:func:`evaluate_genes`' (cost, genes) and, with ``stats``, the fits' sums (S, Rr) centered
+    on ``stats.center`` (else None)."""
+    if stats is None:
+        cost, genes, _ = evaluate_genes(genes, Xn, t, config, weights, prior)
+        return cost, genes, None
+    c, w, y, a = config.decode(genes)
+    if prior is not None:
+        y, a = np.broadcast_to(prior[0], y.shape), np.broadcast_to(prior[1], a.shape)
+    y, a, cost, _, S, Rr = fit_linear_keep(
+        c, w, y, a, Xn, t, config.ridge, weights, config.slope_ridge, stats.center
+    )
+    cost = np.where(np.isfinite(cost), cost, np.inf)
+    return cost, config.encode(c, w, y, a), (S, Rr)
+
+
+def _refit(stats: SlidingStats, rows, genes, N: int, t, config: IdentifierConfig, weights, prior):
+    """(cost, genes) of the population ``rows`` (genes ``genes``) refitted from their sums."""
+    c, w, y, a = config.decode(genes)
+    if prior is not None:
+        y, a = np.broadcast_to(prior[0], y.shape), np.broadcast_to(prior[1], a.shape)
+    if weights is None:
+        tt, neff = float(t @ t), float(N)
+    else:
+        tt, neff = float(weights @ (t * t)), float(weights.sum())
+    y, a, cost = stats.fit(rows, c, y, a, tt, neff, config.ridge, config.slope_ridge)
+    cost = np.where(np.isfinite(cost), cost, np.inf)
+    return cost, config.encode(c, w, y, a)
+
+
 @dataclass(frozen=True)
 class IdentificationResult:
     """Outcome of an offline identification run.
@@ -562,6 +592,7 @@ class Identifier:
         weights=None,
         prior=None,
         full_fits: int | None = None,
+        stats: SlidingStats | None = None,
     ) -> int:
         """One GA generation on normalized data; returns unfired samples of the best chromosome.
 
@@ -575,28 +606,50 @@ class Identifier:
         and only the ``full_fits`` cheapest get the full least squares; the others enter with
         their screen fit and its cost, the exact cost of the genes they carry. Survivors always
         get the full fit.
+
+        ``stats`` (first-order only): the population's sums on the sliding window (their caller
+        moves them with it); a survivor that holds them is refitted from them, and every full fit
+        of this generation leaves its sums in the row it ends in.
         """
         cfg = self.config
         state = self.state
+        if not cfg.linear:
+            stats = None
         children = ask(state, cfg.ga, rng)
         held = None
         if full_fits is not None and cfg.linear and full_fits < children.shape[0]:
             children, held = _screen(children, Xn, t, cfg, weights, prior, full_fits)
+        sums = None
         if moved:
             # survivors and children in one evaluation (each chromosome's cost is independent)
             elite = np.argsort(state.cost, kind="stable")[: cfg.ga.elite]
-            n_e = elite.size
-            cost_b, genes_b, _ = evaluate_genes(
-                np.concatenate([state.genes[elite], children]), Xn, t, cfg, weights, prior
-            )
             cost = np.full(state.cost.shape, np.inf)
-            cost[elite] = cost_b[:n_e]
             genes = state.genes.copy()
+            if stats is not None:
+                ok = stats.valid(elite, state.genes[elite])
+                kept, elite = elite[ok], elite[~ok]
+                if kept.size:
+                    cost[kept], genes[kept] = _refit(
+                        stats, kept, state.genes[kept], Xn.shape[0], t, cfg, weights, prior
+                    )
+            n_e = elite.size
+            cost_b, genes_b, sums = _evaluate(
+                np.concatenate([state.genes[elite], children]), Xn, t, cfg, weights, prior, stats
+            )
+            cost[elite] = cost_b[:n_e]
             genes[elite] = genes_b[:n_e]
+            if stats is not None:
+                stats.store(elite, genes_b[:n_e], sums[0][:n_e], sums[1][:n_e])
+                sums = (sums[0][n_e:], sums[1][n_e:])
             state = reevaluate(replace(state, genes=genes), cost)
             cost_c, children = cost_b[n_e:], genes_b[n_e:]
         else:
-            cost_c, children, _ = evaluate_genes(children, Xn, t, cfg, weights, prior)
+            cost_c, children, sums = _evaluate(children, Xn, t, cfg, weights, prior, stats)
+        if stats is not None:
+            rows = replaced_rows(state, cfg.ga)
+            k = children.shape[0]
+            stats.store(rows[:k], children, sums[0], sums[1])
+            stats.drop(rows[k:])
         if held is not None:
             cost_c = np.concatenate([cost_c, held[0]])
             children = np.concatenate([children, held[1]])

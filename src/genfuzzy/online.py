@@ -16,6 +16,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from . import fuzzy
+from ._jit import HAVE_NUMBA
+from .consequents import SlidingStats
 from .detect import ChangeDetector
 from .fuzzy import evaluate_linear
 from .identification import (
@@ -166,7 +168,14 @@ class OnlineIdentifier:
     ``ident``, ``Xe``, ``te`` come from :func:`warm_start`; the window starts full of the tail of
     the warm-start rows and slides into closed-loop data, so the online GA never fits a handful
     of rows.
+
+    First-order rules keep each population row's least-squares sums on the window
+    (:class:`~genfuzzy.consequents.SlidingStats`, centered on the first window's mean), moved by
+    the row that enters and the row that leaves; :attr:`sliding` (class attribute, True) turns
+    that off, for comparisons: every fit then passes over the window's rows.
     """
+
+    sliding = True
 
     def __init__(self, config: LoopConfig, ident: Identifier, Xe: np.ndarray, te: np.ndarray):
         self.config = config
@@ -192,6 +201,13 @@ class OnlineIdentifier:
         self._rescale_base = None  # the prior held at the last detection, while the rescale lasts
         self._rescale_rows = 0
         self._rescale_end = -1
+        self.stats = None
+        cfg = ident.config
+        if self.sliding and HAVE_NUMBA and cfg.linear and config.generations_per_sample > 0:
+            X0, _ = self.window.view()
+            self.stats = SlidingStats(
+                cfg.ga.population, cfg.n_rules, cfg.n_inputs, X0.mean(axis=0), config.window
+            )
 
     @property
     def scaling(self):
@@ -203,11 +219,19 @@ class OnlineIdentifier:
         spec, config = self.spec, self.config
         row_n = self.ident.scaling.apply(regressor_rows(yf, uf, i, spec, self.dt))
         target = regressor_targets(uf, i, spec)
+        leaving = self._leaving() if self.stats is not None else None
+        detected = False
         if self.detector.active:
             innovation = target - self.ident.best_output(row_n)[0]
             if self.detector.update(innovation, self.ident.state.best_cost):
                 self._on_detection(k)
+                detected = True
         self.window.push(row_n, target)
+        if leaving is not None:
+            scale = self.config.detect.discount if detected else 1.0
+            if self.decay is not None:
+                scale *= self.decay[1] if self.decay.size > 1 else 1.0
+            self.stats.slide(row_n, target, 1.0, *leaving, scale)
         self._update_rescale(k)
         Xw, tw, weights = self._data()
         ran = False
@@ -221,10 +245,20 @@ class OnlineIdentifier:
                     weights=weights,
                     prior=self.prior,
                     full_fits=config.online_full_fits,
+                    stats=self.stats,
                 )
             self._average_prior()
             ran = True
         return ran
+
+    def _leaving(self) -> tuple:
+        """(row, target, weight) of the row the next push overwrites (weight 0: none leaves)."""
+        window = self.window
+        if window.count < window.size:
+            return np.zeros(window.X.shape[1]), 0.0, 0.0
+        j = window.count % window.size
+        weight = window.w[j] * (1.0 if self.decay is None else self.decay[window.size - 1])
+        return window.X[j].copy(), float(window.t[j]), float(weight)
 
     def _on_detection(self, k: int) -> None:
         detect = self.config.detect

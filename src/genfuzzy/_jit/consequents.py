@@ -29,7 +29,14 @@ import numpy as np
 from . import HAVE_NUMBA, njit
 from .fuzzy import empty_aligned, nearest_rule
 
-__all__ = ["LANES", "fit_linear_jit", "fit_outputs_given_slopes_jit", "fit_outputs_jit"]
+__all__ = [
+    "LANES",
+    "fit_linear_jit",
+    "fit_linear_stats_jit",
+    "fit_outputs_given_slopes_jit",
+    "fit_outputs_jit",
+    "slide_linear_stats_jit",
+]
 
 if HAVE_NUMBA:
     from numba import uint64 as _U  # unsigned offsets: no wraparound test on the index, loops vectorize
@@ -427,8 +434,13 @@ def _lu_lane(Sb, Rb, E, qidx, Pb, q, lam):
 
 
 @njit
-def fit_linear_jit(C, W, X, t, wts, y0, a0, ridge, slope_ridge):
-    """:func:`genfuzzy.consequents.fit_linear` with row weights wts (N,): (outputs, slopes, cost, unfired)."""
+def fit_linear_jit(C, W, X, t, wts, y0, a0, ridge, slope_ridge, center, S_out, R_out):
+    """:func:`genfuzzy.consequents.fit_linear` with row weights wts (N,): (outputs, slopes, cost, unfired).
+
+    ``center`` (n,) is the inputs' center x0 of z = [1, x - x0] (empty: the rows' mean). With
+    ``S_out`` (P, npairs, nq0) and ``R_out`` (P, R, n + 1) (else empty), every chromosome's
+    sufficient statistics are written there (see :func:`fit_linear_stats_jit`).
+    """
     P, R, n = C.shape
     N = X.shape[0]
     m = n + 1
@@ -447,6 +459,10 @@ def fit_linear_jit(C, W, X, t, wts, y0, a0, ridge, slope_ridge):
             xbar[i] += X[s, i]
     for i in range(n):
         xbar[i] /= N
+    if center.shape[0] == n:
+        for i in range(n):
+            xbar[i] = center[i]
+    keep = S_out.shape[0] == P
     Z = np.empty((N, m))
     for s in range(N):
         Z[s, 0] = 1.0
@@ -523,6 +539,13 @@ def fit_linear_jit(C, W, X, t, wts, y0, a0, ridge, slope_ridge):
                     k += 1
             np.dot(A, Q, Sq[q])  # (npairs, nq): BLAS
             Rr = np.dot(phi[q], ZT)  # (R, m)
+            if keep:
+                for k in range(npairs):
+                    for j in range(nq0):
+                        S_out[p0 + q, k, j] = Sq[q, k, j]
+                for a in range(R):
+                    for u in range(m):
+                        R_out[p0 + q, a, u] = Rr[a, u]
             for a in range(R):
                 for u in range(m):
                     Rb[a, u, q] = Rr[a, u]
@@ -649,3 +672,190 @@ def fit_outputs_given_slopes_jit(C, W, X, t, wts, y0, A, lam):
         for a in range(R):
             y_out[p, a] = y[a]
     return y_out, cost, unf
+
+
+# ------------------------------------------------------------------------------------------------
+# Sliding sufficient statistics of first-order fits: a window that moves by one row
+# ------------------------------------------------------------------------------------------------
+
+
+@njit
+def _row_firing(c, inv, x, phi):
+    """Normalized firing ``phi`` (R,) of one row ``x`` (n,) for rules ``c``, ``inv = 2 / widths``
+    (R, n); a row no rule reaches puts all its weight on the nearest rule, as the fits do."""
+    R, n = c.shape
+    tot = 0.0
+    for r in range(R):
+        f = 1.0
+        for i in range(n):
+            f *= max(1.0 - abs(x[i] - c[r, i]) * inv[r, i], 0.0)
+        phi[r] = f
+        tot += f
+    if tot == 0.0:
+        phi[nearest_rule(x, c, inv)] = 1.0
+    else:
+        for r in range(R):
+            phi[r] /= tot
+
+
+@njit
+def _monomials(x, center, z, q):
+    """z = [1, x - center] (m,) and its monomials z_u z_v, u <= v, in :func:`fit_linear_jit`'s order."""
+    m = z.shape[0]
+    z[0] = 1.0
+    for i in range(m - 1):
+        z[1 + i] = x[i] - center[i]
+    j = 0
+    for u in range(m):
+        for v in range(u, m):
+            q[j] = z[u] * z[v]
+            j += 1
+
+
+@njit
+def slide_linear_stats_jit(rows, ante, S, Rr, center, x_new, t_new, w_new, x_old, t_old, w_old, scale):
+    """Move the statistics of the chromosomes ``rows`` with the window, in place.
+
+    ``ante`` (P, 2 R n) holds their antecedent genes (centers, then widths, rule-major);
+    ``S`` (P, npairs, nq0) holds sum_s w_s phi_L phi_M z_u z_v over the window's rows (pairs
+    L <= M, monomials u <= v, z = [1, x - center]) and ``Rr`` (E, R, n + 1) sum_s w_s phi_L t_s z_u:
+    :func:`fit_linear_jit`'s products. The row ``x_old`` (target ``t_old``, weight ``w_old``; 0:
+    nothing leaves) leaves, every remaining row's weight is multiplied by ``scale``, and ``x_new``
+    enters with weight ``w_new``: O(R^2 n^2) per chromosome instead of the window's N rows.
+    """
+    R, m = Rr.shape[1], Rr.shape[2]
+    n = m - 1
+    nq0 = S.shape[2]
+    zn = np.empty(m)
+    zo = np.empty(m)
+    qn = np.empty(nq0)
+    qo = np.empty(nq0)
+    _monomials(x_new, center, zn, qn)
+    _monomials(x_old, center, zo, qo)
+    inv = np.empty((R, n))
+    pn = np.zeros(R)
+    po = np.zeros(R)
+    c = np.empty((R, n))
+    for e in rows:
+        for r in range(R):
+            for i in range(n):
+                c[r, i] = ante[e, r * n + i]
+                inv[r, i] = 2.0 / ante[e, (R + r) * n + i]
+        pn[:] = 0.0
+        po[:] = 0.0
+        _row_firing(c, inv, x_new, pn)
+        if w_old != 0.0:
+            _row_firing(c, inv, x_old, po)
+        k = 0
+        for a in range(R):
+            for b in range(a, R):
+                fn = w_new * (pn[a] * pn[b])
+                fo = w_old * (po[a] * po[b])
+                for j in range(nq0):
+                    S[e, k, j] = scale * (S[e, k, j] - fo * qo[j]) + fn * qn[j]
+                k += 1
+            gn = w_new * pn[a] * t_new
+            go = w_old * po[a] * t_old
+            for u in range(m):
+                Rr[e, a, u] = scale * (Rr[e, a, u] - go * zo[u]) + gn * zn[u]
+
+
+@njit(error_model="numpy")
+def fit_linear_stats_jit(C, S, Rr, center, y0, a0, tt, neff, ridge, slope_ridge):
+    """:func:`fit_linear_jit`'s ridge fit from the statistics ``S``, ``Rr`` (see
+    :func:`slide_linear_stats_jit`), ``tt`` = sum_s w_s t_s^2 and ``neff`` = sum_s w_s of the
+    window: (outputs (E, R), slopes (E, R, n), cost (E,)), no pass over the rows.
+
+    The same assembly, batched Cholesky and LU fallback as :func:`fit_linear_jit`; the cost is
+    the expanded quadratic form tt - 2 theta'.r + theta'' S theta' (theta' in z coordinates),
+    clipped at 0, so it loses about log10(tt / sse) of its digits to cancellation.
+    """
+    E, R, n = C.shape
+    m = n + 1
+    K = R * m
+    npairs = R * (R + 1) // 2
+    nq0 = S.shape[2]
+    qidx = np.empty((m, m), dtype=np.int64)
+    j = 0
+    for u in range(m):
+        for v in range(u, m):
+            qidx[u, v] = j
+            qidx[v, u] = j
+            j += 1
+    lam = np.empty(m)
+    lam[0] = ridge * neff / K + 1e-12
+    for u in range(1, m):
+        lam[u] = ridge * neff / K * slope_ridge + 1e-12
+    n_blocks = -(-E // LANES)
+    L = -(-E // max(n_blocks, 1))
+    L = max(4, -(-L // 4) * 4)
+    Sb = np.zeros((npairs, nq0, L))
+    Rb = np.zeros((R, m, L))
+    Eo = np.zeros((R, m, L))
+    Pb = np.zeros((K, L))
+    G = np.empty((K, K, L))
+    rhs = np.empty((K, L))
+    bad = np.empty(L, dtype=np.bool_)
+    theta = np.empty(K)
+    tz = np.empty((R, m))
+    y_out = np.empty((E, R))
+    a_out = np.empty((E, R, n))
+    cost = np.empty(E)
+    for p0 in range(0, E, L):
+        pb = min(L, E - p0)
+        if pb < L:
+            Sb.fill(0.0)
+            Rb.fill(0.0)
+            Eo.fill(0.0)
+            Pb.fill(0.0)
+        for k in range(npairs):
+            for j in range(nq0):
+                for q in range(pb):
+                    Sb[k, j, q] = S[p0 + q, k, j]
+        for q in range(pb):
+            p = p0 + q
+            for a in range(R):
+                for u in range(m):
+                    Rb[a, u, q] = Rr[p, a, u]
+                for i in range(n):
+                    Eo[a, 1 + i, q] = C[p, a, i] - center[i]
+                Pb[a * m, q] = y0[p, a]
+                for i in range(n):
+                    Pb[a * m + 1 + i, q] = a0[p, a, i]
+        _assemble(Sb, Rb, Eo, qidx, Pb, lam, G, rhs)
+        _cholesky_solve_lanes(G, rhs, bad)
+        for q in range(pb):
+            p = p0 + q
+            if bad[q]:
+                theta[:] = _lu_lane(Sb, Rb, Eo, qidx, Pb, q, lam)
+            else:
+                for j in range(K):
+                    theta[j] = rhs[j, q]
+            # theta' = T' theta in z coordinates: (y - a . (c - center), a)
+            for a in range(R):
+                y = theta[a * m]
+                for i in range(n):
+                    y -= theta[a * m + 1 + i] * Eo[a, 1 + i, q]
+                tz[a, 0] = y
+                for i in range(n):
+                    tz[a, 1 + i] = theta[a * m + 1 + i]
+            lin = 0.0
+            for a in range(R):
+                for u in range(m):
+                    lin += tz[a, u] * Rr[p, a, u]
+            quad = 0.0
+            k = 0
+            for a in range(R):
+                for b in range(a, R):
+                    acc = 0.0
+                    for u in range(m):
+                        for v in range(m):
+                            acc += tz[a, u] * S[p, k, qidx[u, v]] * tz[b, v]
+                    quad += acc if a == b else 2.0 * acc
+                    k += 1
+            cost[p] = max(tt - 2.0 * lin + quad, 0.0) / neff
+            for a in range(R):
+                y_out[p, a] = theta[a * m]
+                for i in range(n):
+                    a_out[p, a, i] = theta[a * m + 1 + i]
+    return y_out, a_out, cost
