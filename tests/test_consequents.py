@@ -328,16 +328,20 @@ def test_linear_kernel_structured_firing(case):
 )
 @pytest.mark.parametrize("width", [(0.05, 0.3), (0.3, 1.5), (1e-6, 1e-5)])
 @pytest.mark.parametrize("weighted", [False, True])
-def test_outputs_given_slopes_kernel_equals_dense_reference(shape, width, weighted):
-    """The screen's kernel against its dense reference, unfired samples (narrow) and row weights
-    included."""
+@pytest.mark.parametrize("single", [False, True])
+def test_outputs_given_slopes_kernel_equals_dense_reference(shape, width, weighted, single):
+    """The screen's kernels (float64, and float32 to 1e-4) against the dense float64 reference,
+    unfired samples (narrow) and row weights included."""
+    if single and not HAVE_NUMBA:
+        pytest.skip("single precision is the compiled path's")
     rng = np.random.default_rng(21)
     C, W, Y0, A0, X, t = _linear_case(rng, width=width, **shape)
     weights = rng.uniform(0.2, 2.0, X.shape[0]) if weighted else None
-    y1, c1, u1 = fit_outputs_given_slopes(C, W, Y0, A0, X, t, 0.1, weights)
+    y1, c1, u1 = fit_outputs_given_slopes(C, W, Y0, A0, X, t, 0.1, weights, single=single)
     y2, c2, u2 = fit_outputs_given_slopes_reference(C, W, Y0, A0, X, t, 0.1, weights)
-    np.testing.assert_allclose(y1, y2, rtol=1e-10, atol=1e-10 * max(np.abs(y2).max(), 1.0))
-    np.testing.assert_allclose(c1, c2, rtol=1e-10)
+    tol = 1e-4 if single else 1e-10
+    np.testing.assert_allclose(y1, y2, rtol=tol, atol=tol * max(np.abs(y2).max(), 1.0))
+    np.testing.assert_allclose(c1, c2, rtol=tol)
     assert np.array_equal(u1, u2)
     if width[1] < 1e-3:
         assert u1.min() > 0, "the narrow case should have unfired samples"

@@ -339,15 +339,37 @@ def test_screened_generation_costs_are_the_costs_of_the_genes(weighted):
     wts = np.ones(tw.size) if weights is None else weights
     mse = ((pred - tw) ** 2) @ wts / wts.sum()
     fresh = np.isfinite(state.cost)
-    np.testing.assert_allclose(state.cost[fresh], mse[fresh], rtol=1e-9)
+    # the screen runs in single precision: its children's costs are theirs to about 1e-5, the
+    # full fits' (the survivors and 4 children) to rounding
+    held = np.zeros(fresh.size, dtype=bool)
+    for g in _held_children(cfg, Xn, tw, weights, 4)[0]:
+        held |= (state.genes == g).all(axis=1)
+    assert held.sum() >= 30
+    np.testing.assert_allclose(state.cost[fresh & held], mse[fresh & held], rtol=1e-4)
+    np.testing.assert_allclose(state.cost[fresh & ~held], mse[fresh & ~held], rtol=1e-9)
+
+
+def _held_children(cfg, Xn, tw, weights, k):
+    """The genes and screen costs of :func:`_screen_case`'s children not fully fitted."""
+    from genfuzzy.consequents import fit_outputs_given_slopes
+    from genfuzzy.genetic import ask
+
+    X, t = _data(cfg.regressor, duration=20.0)
+    result = identify(X, t, cfg, 3, 2, snapshot_at=())
+    children = ask(result.state, cfg.ga, np.random.default_rng(7))
+    c, w, y, a = cfg.decode(children)
+    _, _, y0, _ = cfg.decode(result.state.best_genes)
+    y_held, screen, _ = fit_outputs_given_slopes(
+        c, w, np.broadcast_to(y0, y.shape), a, Xn, tw, cfg.ridge, weights, single=True
+    )
+    rest = np.argsort(screen, kind="stable")[k:]
+    return cfg.encode(c[rest], w[rest], y_held[rest], a[rest]), screen[rest]
 
 
 def test_screened_generation_fits_the_cheapest_screens_and_all_is_the_full_fit():
     """full_fits >= children is the unscreened generation bit for bit; with fewer, the children
     fully fitted are those of the cheapest screen, and a screened child's outputs are the held-
     slopes fit of its genes (its slopes untouched)."""
-    from genfuzzy.consequents import fit_outputs_given_slopes
-    from genfuzzy.genetic import ask
 
     _, every, *_ = _screen_case(None)
     _, forty, *_ = _screen_case(40)
@@ -355,17 +377,8 @@ def test_screened_generation_fits_the_cheapest_screens_and_all_is_the_full_fit()
     cfg, state, Xn, tw, weights = _screen_case(4)
     assert not np.array_equal(every.genes, state.genes)
     # the screened children are there, unchanged but for their outputs
-    X, t = _data(cfg.regressor, duration=20.0)
-    result = identify(X, t, cfg, 3, 2, snapshot_at=())
-    children = ask(result.state, cfg.ga, np.random.default_rng(7))
-    c, w, y, a = cfg.decode(children)
-    _, _, y0, _ = cfg.decode(result.state.best_genes)
-    y_held, screen, _ = fit_outputs_given_slopes(
-        c, w, np.broadcast_to(y0, y.shape), a, Xn, tw, cfg.ridge, weights
-    )
-    rest = np.argsort(screen, kind="stable")[4:]
-    held = cfg.encode(c[rest], w[rest], y_held[rest], a[rest])
-    for g, cost in zip(held, screen[rest], strict=True):
+    held, screen = _held_children(cfg, Xn, tw, weights, 4)
+    for g, cost in zip(held, screen, strict=True):
         hit = np.flatnonzero((state.genes == g).all(axis=1))
         if hit.size:  # each held child found in the population carries its screen cost
             assert state.cost[hit[0]] == cost

@@ -21,6 +21,7 @@ from ._jit import HAVE_NUMBA
 from ._jit.consequents import (
     fit_linear_jit,
     fit_linear_stats_jit,
+    fit_outputs_given_slopes32_jit,
     fit_outputs_given_slopes_jit,
     fit_outputs_jit,
     slide_linear_stats_jit,
@@ -180,11 +181,16 @@ def fit_outputs_given_slopes_reference(centers, widths, prior_outputs, slopes, X
     return y, cost, unfired.sum(axis=1)
 
 
-def fit_outputs_given_slopes(centers, widths, prior_outputs, slopes, X, t, ridge, weights=None):
+def fit_outputs_given_slopes(
+    centers, widths, prior_outputs, slopes, X, t, ridge, weights=None, single: bool = False
+):
     """Output centers of first-order rules by ridge least squares with their slopes held
     (compiled if possible): an R-unknown fit instead of :func:`fit_linear`'s R (n + 1), the
     online identifier's screen of its children. Same model, ridge and cost as
-    :func:`fit_linear`; see :func:`fit_outputs_given_slopes_reference` (the oracle)."""
+    :func:`fit_linear`; see :func:`fit_outputs_given_slopes_reference` (the oracle).
+
+    ``single``: the firing and the sums over rows in float32 (compiled path only), about twice
+    as fast; outputs and costs then agree with the float64 fit to about 1e-5 relative."""
     C = np.ascontiguousarray(centers, dtype=np.float64)
     W = np.ascontiguousarray(widths, dtype=np.float64)
     X = np.ascontiguousarray(X, dtype=np.float64)
@@ -196,6 +202,18 @@ def fit_outputs_given_slopes(centers, widths, prior_outputs, slopes, X, t, ridge
     wts = np.ones(X.shape[0]) if weights is None else np.ascontiguousarray(weights, dtype=np.float64)
     R, n = C.shape[1], C.shape[2]
     lam = float(ridge) * float(wts.sum()) / (R * (n + 1)) + 1e-12
+    if single:
+        f4 = np.float32
+        return fit_outputs_given_slopes32_jit(
+            C.astype(f4),
+            W.astype(f4),
+            np.ascontiguousarray(X.T, dtype=f4),
+            t.astype(f4),
+            wts.astype(f4),
+            y0,
+            A.astype(f4),
+            lam,
+        )
     return fit_outputs_given_slopes_jit(C, W, X, t, wts, y0, A, lam)
 
 

@@ -490,7 +490,7 @@ def _screen(children, Xn, t, config: IdentifierConfig, weights, prior, k: int):
     others with their screen fit."""
     c, w, y, a = config.decode(children)
     y_prior = y if prior is None else np.broadcast_to(prior[0], y.shape)
-    y_held, cost, _ = fit_outputs_given_slopes(c, w, y_prior, a, Xn, t, config.ridge, weights)
+    y_held, cost, _ = fit_outputs_given_slopes(c, w, y_prior, a, Xn, t, config.ridge, weights, single=True)
     cost = np.where(np.isfinite(cost), cost, np.inf)
     order = np.argsort(cost, kind="stable")
     rest = order[k:]

@@ -33,6 +33,7 @@ __all__ = [
     "LANES",
     "fit_linear_jit",
     "fit_linear_stats_jit",
+    "fit_outputs_given_slopes32_jit",
     "fit_outputs_given_slopes_jit",
     "fit_outputs_jit",
     "slide_linear_stats_jit",
@@ -191,14 +192,30 @@ def _firing_lanes(C, W, XT, XP, p0, pb, phi, tot):
                     c0, c1, c2, c3 = cs[i0], cs[i0 + 1], cs[i0 + 2], cs[i0 + 3]
                     h0, h1, h2, h3 = hs[i0], hs[i0 + 1], hs[i0 + 2], hs[i0 + 3]
                     x0, x1, x2, x3 = XP[i0], XP[i0 + 1], XP[i0 + 2], XP[i0 + 3]
-                    for s in range(N):
-                        f[s] = (
-                            (
+                    rest = n - i0  # a padded input's membership is exactly 1: its product is skipped
+                    if rest >= 4:
+                        for s in range(N):
+                            f[s] = (
+                                (
+                                    (f[s] * max(1.0 - abs(x0[s] - c0) * h0, 0.0))
+                                    * max(1.0 - abs(x1[s] - c1) * h1, 0.0)
+                                )
+                                * max(1.0 - abs(x2[s] - c2) * h2, 0.0)
+                            ) * max(1.0 - abs(x3[s] - c3) * h3, 0.0)
+                    elif rest == 3:
+                        for s in range(N):
+                            f[s] = (
                                 (f[s] * max(1.0 - abs(x0[s] - c0) * h0, 0.0))
                                 * max(1.0 - abs(x1[s] - c1) * h1, 0.0)
+                            ) * max(1.0 - abs(x2[s] - c2) * h2, 0.0)
+                    elif rest == 2:
+                        for s in range(N):
+                            f[s] = (f[s] * max(1.0 - abs(x0[s] - c0) * h0, 0.0)) * max(
+                                1.0 - abs(x1[s] - c1) * h1, 0.0
                             )
-                            * max(1.0 - abs(x2[s] - c2) * h2, 0.0)
-                        ) * max(1.0 - abs(x3[s] - c3) * h3, 0.0)
+                    else:
+                        for s in range(N):
+                            f[s] = f[s] * max(1.0 - abs(x0[s] - c0) * h0, 0.0)
                 for s in range(N):
                     tot[s] += f[s]
         for s in range(N):
@@ -433,6 +450,42 @@ def _lu_lane(Sb, Rb, E, qidx, Pb, q, lam):
     return _lu_small(A, b)
 
 
+@njit(fastmath={"reassoc", "contract"})
+def _firing_products(f, WT, out):
+    """out[L, u] = sum_s f[L, s] WT[u, s]: the right-hand side's products (sums reassociated,
+    vectorized; a BLAS call costs more at these sizes)."""
+    R, N = f.shape
+    for a in range(R):
+        fa = f[a]
+        for u in range(WT.shape[0]):
+            wu = WT[u]
+            acc = 0.0
+            for s in range(N):
+                acc += fa[s] * wu[s]
+            out[a, u] = acc
+
+
+@njit(fastmath={"contract"})
+def _prediction(Tp, f, ZcT, pred, lin):
+    """pred[s] = sum_L f[L, s] (Tp[0, L] + sum_i Tp[1 + i, L] ZcT[i, s]) (elementwise, in order)."""
+    m, R = Tp.shape
+    N = f.shape[1]
+    for s in range(N):
+        pred[s] = 0.0
+    for a in range(R):
+        t0 = Tp[0, a]
+        for s in range(N):
+            lin[s] = t0
+        for i in range(m - 1):
+            ti = Tp[1 + i, a]
+            z = ZcT[i]
+            for s in range(N):
+                lin[s] += ti * z[s]
+        fa = f[a]
+        for s in range(N):
+            pred[s] += fa[s] * lin[s]
+
+
 @njit
 def fit_linear_jit(C, W, X, t, wts, y0, a0, ridge, slope_ridge, center, S_out, R_out):
     """:func:`genfuzzy.consequents.fit_linear` with row weights wts (N,): (outputs, slopes, cost, unfired).
@@ -514,12 +567,18 @@ def fit_linear_jit(C, W, X, t, wts, y0, a0, ridge, slope_ridge, center, S_out, R
     rhs = np.empty((K, L))
     bad = np.empty(L, dtype=np.bool_)
     pred = empty_aligned(N)
+    lin = empty_aligned(N)
+    Rr = np.empty((R, m))
     Tp = np.empty((m, R))
     XP = _padded_inputs(XT)
     ZcT = empty_aligned(n * N).reshape((n, N))  # x - xbar, input-major
     for i in range(n):
         for s in range(N):
             ZcT[i, s] = Z[s, 1 + i]
+    WT = empty_aligned(m * N).reshape((m, N))  # w t z, monomial-major
+    for u in range(m):
+        for s in range(N):
+            WT[u, s] = ZT[s, u]
     for p0 in range(0, P, L):
         pb = min(L, P - p0)
         if pb < L:
@@ -538,7 +597,7 @@ def fit_linear_jit(C, W, X, t, wts, y0, a0, ridge, slope_ridge, center, S_out, R
                         A[k, s] = phi[q, a, s] * phi[q, b, s]
                     k += 1
             np.dot(A, Q, Sq[q])  # (npairs, nq): BLAS
-            Rr = np.dot(phi[q], ZT)  # (R, m)
+            _firing_products(phi[q], WT, Rr)  # (R, m)
             if keep:
                 for k in range(npairs):
                     for j in range(nq0):
@@ -577,12 +636,7 @@ def fit_linear_jit(C, W, X, t, wts, y0, a0, ridge, slope_ridge, center, S_out, R
                 Tp[0, a] = y
                 for i in range(n):
                     Tp[1 + i, a] = theta[p, a * m + 1 + i]
-            H = np.dot(Tp, phi[q])  # (m, N)
-            for s in range(N):
-                pred[s] = H[0, s]
-            for i in range(n):
-                for s in range(N):
-                    pred[s] += H[1 + i, s] * ZcT[i, s]
+            _prediction(Tp, phi[q], ZcT, pred, lin)
             sse = 0.0
             for s in range(N):
                 e = pred[s] - t[s]
@@ -859,3 +913,120 @@ def fit_linear_stats_jit(C, S, Rr, center, y0, a0, tt, neff, ridge, slope_ridge)
                 for i in range(n):
                     a_out[p, a, i] = theta[a * m + 1 + i]
     return y_out, a_out, cost
+
+
+@njit(fastmath={"reassoc", "contract"})
+def fit_outputs_given_slopes32_jit(C, W, XT, t, wts, y0, A, lam):
+    """:func:`fit_outputs_given_slopes_jit` in single precision: the firing, the slopes' part
+    and the sums over rows in float32 (twice the vector width), the R x R solve and the cost's
+    division in float64. ``C``, ``W``, ``A`` (P, R, n), ``XT`` (n, N), ``t`` and ``wts`` (N,)
+    are float32; ``y0`` (P, R) float64. Outputs and costs agree with the float64 kernel to about
+    1e-5 relative: enough to rank children, not to fit a model."""
+    P, R, n = C.shape
+    N = XT.shape[1]
+    one = np.float32(1.0)
+    zero = np.float32(0.0)
+    two = np.float32(2.0)
+    neff = 0.0
+    for s in range(N):
+        neff += wts[s]
+    f = np.empty((R, N), dtype=np.float32)
+    tot = np.empty(N, dtype=np.float32)
+    tp = np.empty(N, dtype=np.float32)
+    lin = np.empty(N, dtype=np.float32)
+    fw = np.empty((R, N), dtype=np.float32)
+    cs = np.empty(n, dtype=np.float32)
+    hs = np.empty(n, dtype=np.float32)
+    G = np.empty((R, R))
+    b = np.empty(R)
+    y_out = np.empty((P, R))
+    cost = np.empty(P)
+    unf = np.zeros(P, dtype=np.int64)
+    for p in range(P):
+        for s in range(N):
+            tot[s] = zero
+            tp[s] = t[s]
+        for r in range(R):
+            fr = f[r]
+            x = XT[0]
+            c0 = C[p, r, 0]
+            h0 = two / W[p, r, 0]
+            for s in range(N):
+                fr[s] = max(one - abs(x[s] - c0) * h0, zero)
+            for i in range(1, n):
+                x = XT[i]
+                ci = C[p, r, i]
+                hi = two / W[p, r, i]
+                for s in range(N):
+                    fr[s] *= max(one - abs(x[s] - ci) * hi, zero)
+            for s in range(N):
+                tot[s] += fr[s]
+        for s in range(N):
+            if tot[s] == zero:  # no rule fires: all the weight on the nearest rule
+                unf[p] += 1
+                best = 0
+                best_d = np.inf
+                for r in range(R):
+                    dmax = 0.0
+                    for i in range(n):
+                        d = abs(np.float64(XT[i, s]) - C[p, r, i]) * (2.0 / W[p, r, i])
+                        if d > dmax:
+                            dmax = d
+                    if dmax < best_d:
+                        best_d = dmax
+                        best = r
+                f[best, s] = one
+                tot[s] = one
+            tot[s] = one / tot[s]
+        for r in range(R):
+            fr = f[r]
+            for s in range(N):
+                fr[s] *= tot[s]
+        for a in range(R):
+            for i in range(n):
+                cs[i] = C[p, a, i]
+                hs[i] = A[p, a, i]
+            for s in range(N):
+                lin[s] = zero
+            for i in range(n):
+                ai = hs[i]
+                ci = cs[i]
+                x = XT[i]
+                for s in range(N):
+                    lin[s] += ai * (x[s] - ci)
+            fa = f[a]
+            for s in range(N):
+                tp[s] -= fa[s] * lin[s]
+        for a in range(R):
+            fa = f[a]
+            wa = fw[a]
+            for s in range(N):
+                wa[s] = fa[s] * wts[s]
+        for a in range(R):
+            wa = fw[a]
+            acc = zero
+            for s in range(N):
+                acc += wa[s] * tp[s]
+            b[a] = np.float64(acc) + lam * y0[p, a]
+            for c in range(a, R):
+                fc = f[c]
+                acc = zero
+                for s in range(N):
+                    acc += wa[s] * fc[s]
+                G[a, c] = acc
+                G[c, a] = acc
+            G[a, a] += lam
+        y = _lu_small(G, b)
+        for a in range(R):
+            fa = f[a]
+            ya = np.float32(y[a])
+            for s in range(N):
+                tp[s] -= fa[s] * ya
+        sse = zero
+        for s in range(N):
+            e = tp[s]
+            sse += wts[s] * (e * e)
+        cost[p] = np.float64(sse) / neff
+        for a in range(R):
+            y_out[p, a] = y[a]
+    return y_out, cost, unf
