@@ -21,7 +21,6 @@ from ._jit import HAVE_NUMBA
 from ._jit.consequents import (
     fit_linear_jit,
     fit_linear_stats_jit,
-    fit_outputs_given_slopes32_jit,
     fit_outputs_given_slopes_jit,
     fit_outputs_jit,
     slide_linear_stats_jit,
@@ -202,19 +201,17 @@ def fit_outputs_given_slopes(
     wts = np.ones(X.shape[0]) if weights is None else np.ascontiguousarray(weights, dtype=np.float64)
     R, n = C.shape[1], C.shape[2]
     lam = float(ridge) * float(wts.sum()) / (R * (n + 1)) + 1e-12
-    if single:
-        f4 = np.float32
-        return fit_outputs_given_slopes32_jit(
-            C.astype(f4),
-            W.astype(f4),
-            np.ascontiguousarray(X.T, dtype=f4),
-            t.astype(f4),
-            wts.astype(f4),
-            y0,
-            A.astype(f4),
-            lam,
-        )
-    return fit_outputs_given_slopes_jit(C, W, X, t, wts, y0, A, lam)
+    real = np.float32 if single else np.float64
+    return fit_outputs_given_slopes_jit(
+        C.astype(real),
+        W.astype(real),
+        np.ascontiguousarray(X.T, dtype=real),
+        t.astype(real),
+        wts.astype(real),
+        y0,
+        A.astype(real),
+        lam,
+    )
 
 
 # ------------------------------------------------------------------------------------------------

@@ -33,7 +33,6 @@ __all__ = [
     "LANES",
     "fit_linear_jit",
     "fit_linear_stats_jit",
-    "fit_outputs_given_slopes32_jit",
     "fit_outputs_given_slopes_jit",
     "fit_outputs_jit",
     "slide_linear_stats_jit",
@@ -450,6 +449,83 @@ def _lu_lane(Sb, Rb, E, qidx, Pb, q, lam):
     return _lu_small(A, b)
 
 
+@njit
+def _monomial_index(m):
+    """qidx (m, m): the column of monomial z_u z_v (u <= v, row-major over u) either way round."""
+    qidx = np.empty((m, m), dtype=np.int64)
+    j = 0
+    for u in range(m):
+        for v in range(u, m):
+            qidx[u, v] = j
+            qidx[v, u] = j
+            j += 1
+    return qidx
+
+
+@njit
+def _ridge_weights(m, K, neff, ridge, slope_ridge):
+    """The ridge of each of a rule's m unknowns: its output center, then its n slopes."""
+    lam = np.empty(m)
+    lam[0] = ridge * neff / K + 1e-12
+    for u in range(1, m):
+        lam[u] = ridge * neff / K * slope_ridge + 1e-12
+    return lam
+
+
+@njit
+def _lane_count(P, K):
+    """Chromosomes per block of the batched solve: equal blocks of at most LANES, whole 256-bit
+    vectors (the padding lanes solve lam I x = 0), G below 32 MB however many unknowns."""
+    n_blocks = -(-P // LANES)
+    L = -(-P // n_blocks)
+    L = -(-L // 4) * 4
+    return max(1, min(L, 4_000_000 // (K * K)))
+
+
+@njit
+def _lane_inputs(C, y0, a0, center, Rr, p, q, Rb, E, Pb):
+    """Lane q's right-hand side products ``Rr`` (R, m), offsets c - center and prior, of chromosome p."""
+    R, n = C.shape[1], C.shape[2]
+    m = n + 1
+    for a in range(R):
+        for u in range(m):
+            Rb[a, u, q] = Rr[a, u]
+        for i in range(n):
+            E[a, 1 + i, q] = C[p, a, i] - center[i]
+    for a in range(R):
+        Pb[a * m, q] = y0[p, a]
+        for i in range(n):
+            Pb[a * m + 1 + i, q] = a0[p, a, i]
+
+
+@njit
+def _z_consequents(theta, E, q, Tp):
+    """Tp (m, R): theta'_L = (y_L - a_L . e_L, a_L) of the solution ``theta`` (K,) in z coordinates."""
+    m, R = Tp.shape
+    for a in range(R):
+        y = theta[a * m]
+        for i in range(m - 1):
+            y -= theta[a * m + 1 + i] * E[a, 1 + i, q]
+        Tp[0, a] = y
+        for i in range(m - 1):
+            Tp[1 + i, a] = theta[a * m + 1 + i]
+
+
+@njit
+def _unpack(theta, R, n):
+    """(outputs (P, R), slopes (P, R, n)) of the solutions ``theta`` (P, R (n + 1)), rule-major."""
+    P = theta.shape[0]
+    m = n + 1
+    y_out = np.empty((P, R))
+    a_out = np.empty((P, R, n))
+    for p in range(P):
+        for a in range(R):
+            y_out[p, a] = theta[p, a * m]
+            for i in range(n):
+                a_out[p, a, i] = theta[p, a * m + 1 + i]
+    return y_out, a_out
+
+
 @njit(fastmath={"reassoc", "contract"})
 def _firing_products(f, WT, out):
     """out[L, u] = sum_s f[L, s] WT[u, s]: the right-hand side's products (sums reassociated,
@@ -523,13 +599,7 @@ def fit_linear_jit(C, W, X, t, wts, y0, a0, ridge, slope_ridge, center, S_out, R
             Z[s, 1 + i] = X[s, i] - xbar[i]
     nq0 = m * (m + 1) // 2
     nq = -(-nq0 // 8) * 8
-    qidx = np.empty((m, m), dtype=np.int64)
-    j = 0
-    for u in range(m):
-        for v in range(u, m):
-            qidx[u, v] = j
-            qidx[v, u] = j
-            j += 1
+    qidx = _monomial_index(m)
     Q = empty_aligned(N * nq).reshape((N, nq))
     Q.fill(0.0)
     ZT = np.empty((N, m))
@@ -538,18 +608,11 @@ def fit_linear_jit(C, W, X, t, wts, y0, a0, ridge, slope_ridge, center, S_out, R
             for v in range(u, m):
                 Q[s, qidx[u, v]] = Z[s, u] * Z[s, v] * wts[s]
             ZT[s, u] = Z[s, u] * (wts[s] * t[s])
-    # the ridge of each of a rule's m unknowns: its output center, then its n slopes
-    lam = np.empty(m)
-    lam[0] = ridge * neff / K + 1e-12
-    for u in range(1, m):
-        lam[u] = ridge * neff / K * slope_ridge + 1e-12
+    lam = _ridge_weights(m, K, neff, ridge, slope_ridge)
     theta = np.empty((P, K))
     cost = np.empty(P)
     unf = np.empty(P, dtype=np.int64)
-    n_blocks = -(-P // LANES)
-    L = -(-P // n_blocks)
-    L = -(-L // 4) * 4  # whole 256-bit vectors; the padding lanes solve lam I x = 0
-    L = max(1, min(L, 4_000_000 // (K * K)))  # G below 32 MB however many unknowns
+    L = _lane_count(P, K)
     # 64-byte aligned work arrays (N * 8 bytes per row keeps every row aligned when N is a
     # multiple of 8): numba's own allocations are 32-byte aligned, and a vector load split
     # over two cache lines is slow.
@@ -605,127 +668,48 @@ def fit_linear_jit(C, W, X, t, wts, y0, a0, ridge, slope_ridge, center, S_out, R
                 for a in range(R):
                     for u in range(m):
                         R_out[p0 + q, a, u] = Rr[a, u]
-            for a in range(R):
-                for u in range(m):
-                    Rb[a, u, q] = Rr[a, u]
-                for i in range(n):
-                    E[a, 1 + i, q] = C[p0 + q, a, i] - xbar[i]
-            for a in range(R):
-                Pb[a * m, q] = y0[p0 + q, a]
-                for i in range(n):
-                    Pb[a * m + 1 + i, q] = a0[p0 + q, a, i]
-        for k in range(npairs):  # lane-innermost copy, after the lanes: not one cache line per value
-            for j in range(nq):
-                for q in range(pb):
-                    Sb[k, j, q] = Sq[q, k, j]
-        _assemble(Sb, Rb, E, qidx, Pb, lam, G, rhs)
-        _cholesky_solve_lanes(G, rhs, bad)
+            _lane_inputs(C, y0, a0, xbar, Rr, p0 + q, q, Rb, E, Pb)
+        _to_lanes(Sq, 0, pb, Sb)
+        _solve_lanes(Sb, Rb, E, qidx, Pb, lam, G, rhs, bad, theta, p0, pb)
         for q in range(pb):
             p = p0 + q
-            if bad[q]:
-                theta[p] = _lu_lane(Sb, Rb, E, qidx, Pb, q, lam)
-            else:
-                for j in range(K):
-                    theta[p, j] = rhs[j, q]
             # prediction sum_L phi_L (y_L + a_L . (x - c_L)) = z . (sum_L phi_L theta'_L), with
-            # theta'_L = (y_L - a_L . (c_L - xbar), a_L): one small BLAS product per chromosome
-            for a in range(R):
-                y = theta[p, a * m]
-                for i in range(n):
-                    y -= theta[p, a * m + 1 + i] * E[a, 1 + i, q]
-                Tp[0, a] = y
-                for i in range(n):
-                    Tp[1 + i, a] = theta[p, a * m + 1 + i]
+            # theta'_L = (y_L - a_L . (c_L - xbar), a_L)
+            _z_consequents(theta[p], E, q, Tp)
             _prediction(Tp, phi[q], ZcT, pred, lin)
             sse = 0.0
             for s in range(N):
                 e = pred[s] - t[s]
                 sse += wts[s] * (e * e)
             cost[p] = sse / neff
-    y_out = np.empty((P, R))
-    a_out = np.empty((P, R, n))
-    for p in range(P):
-        for a in range(R):
-            y_out[p, a] = theta[p, a * m]
-            for i in range(n):
-                a_out[p, a, i] = theta[p, a * m + 1 + i]
+    y_out, a_out = _unpack(theta, R, n)
     return y_out, a_out, cost, unf
 
 
-@njit(fastmath={"reassoc", "contract"})
-def fit_outputs_given_slopes_jit(C, W, X, t, wts, y0, A, lam):
-    """:func:`genfuzzy.consequents.fit_outputs_given_slopes`: (outputs (P, R), cost (P,), unfired (P,)).
+@njit
+def _solve_lanes(Sb, Rb, E, qidx, Pb, lam, G, rhs, bad, theta, p0, pb):
+    """Assemble and solve a block's systems (batched Cholesky, LU where a pivot fails) into
+    theta[p0 + q] for its pb lanes."""
+    K = theta.shape[1]
+    _assemble(Sb, Rb, E, qidx, Pb, lam, G, rhs)
+    _cholesky_solve_lanes(G, rhs, bad)
+    for q in range(pb):
+        if bad[q]:
+            theta[p0 + q] = _lu_lane(Sb, Rb, E, qidx, Pb, q, lam)
+        else:
+            for j in range(K):
+                theta[p0 + q, j] = rhs[j, q]
 
-    Per chromosome: the firing, the targets less the slopes' part, the R x R weighted Gram of
-    the firing and its LU solve; ``lam`` is the outputs' ridge weight. The sums over rows may be
-    reassociated (vectorized): results agree with the reference to rounding.
-    """
-    P, R, n = C.shape
-    N = X.shape[0]
-    XT = np.empty((n, N))
-    for s in range(N):
-        for i in range(n):
-            XT[i, s] = X[s, i]
-    XP = _padded_inputs(XT)
-    neff = 0.0
-    for s in range(N):
-        neff += wts[s]
-    phi = empty_aligned(R * N).reshape((1, R, N))
-    tot = empty_aligned(N)
-    tp = np.empty(N)
-    lin = np.empty(N)
-    fw = np.empty((R, N))
-    G = np.empty((R, R))
-    b = np.empty(R)
-    y_out = np.empty((P, R))
-    cost = np.empty(P)
-    unf = np.empty(P, dtype=np.int64)
-    for p in range(P):
-        unf[p] = _firing_lanes(C, W, XT, XP, p, 1, phi, tot)[0]
-        f = phi[0]
-        for s in range(N):
-            tp[s] = t[s]
-        for a in range(R):
-            for s in range(N):
-                lin[s] = 0.0
-            for i in range(n):
-                ai = A[p, a, i]
-                ci = C[p, a, i]
-                x = XT[i]
-                for s in range(N):
-                    lin[s] += ai * (x[s] - ci)
-            fa = f[a]
-            for s in range(N):
-                tp[s] -= fa[s] * lin[s]
-        for a in range(R):
-            fa = f[a]
-            for s in range(N):
-                fw[a, s] = fa[s] * wts[s]
-        for a in range(R):
-            wa = fw[a]
-            acc = 0.0
-            for s in range(N):
-                acc += wa[s] * tp[s]
-            b[a] = acc + lam * y0[p, a]
-            for c in range(a, R):
-                fc = f[c]
-                acc = 0.0
-                for s in range(N):
-                    acc += wa[s] * fc[s]
-                G[a, c] = acc
-                G[c, a] = acc
-            G[a, a] += lam
-        y = _lu_small(G, b)
-        sse = 0.0
-        for s in range(N):
-            e = tp[s]
-            for a in range(R):
-                e -= f[a, s] * y[a]
-            sse += wts[s] * (e * e)
-        cost[p] = sse / neff
-        for a in range(R):
-            y_out[p, a] = y[a]
-    return y_out, cost, unf
+
+@njit
+def _to_lanes(src, p0, pb, Sb):
+    """Sb[k, j, q] = src[p0 + q, k, j] for the pb lanes: the lane-innermost copy, made after the
+    lanes' products (not one cache line per value)."""
+    npairs, ncols, _ = Sb.shape
+    for k in range(npairs):
+        for j in range(ncols):
+            for q in range(pb):
+                Sb[k, j, q] = src[p0 + q, k, j]
 
 
 # ------------------------------------------------------------------------------------------------
@@ -829,20 +813,9 @@ def fit_linear_stats_jit(C, S, Rr, center, y0, a0, tt, neff, ridge, slope_ridge)
     K = R * m
     npairs = R * (R + 1) // 2
     nq0 = S.shape[2]
-    qidx = np.empty((m, m), dtype=np.int64)
-    j = 0
-    for u in range(m):
-        for v in range(u, m):
-            qidx[u, v] = j
-            qidx[v, u] = j
-            j += 1
-    lam = np.empty(m)
-    lam[0] = ridge * neff / K + 1e-12
-    for u in range(1, m):
-        lam[u] = ridge * neff / K * slope_ridge + 1e-12
-    n_blocks = -(-E // LANES)
-    L = -(-E // max(n_blocks, 1))
-    L = max(4, -(-L // 4) * 4)
+    qidx = _monomial_index(m)
+    lam = _ridge_weights(m, K, neff, ridge, slope_ridge)
+    L = _lane_count(max(E, 1), K)
     Sb = np.zeros((npairs, nq0, L))
     Rb = np.zeros((R, m, L))
     Eo = np.zeros((R, m, L))
@@ -850,10 +823,8 @@ def fit_linear_stats_jit(C, S, Rr, center, y0, a0, tt, neff, ridge, slope_ridge)
     G = np.empty((K, K, L))
     rhs = np.empty((K, L))
     bad = np.empty(L, dtype=np.bool_)
-    theta = np.empty(K)
-    tz = np.empty((R, m))
-    y_out = np.empty((E, R))
-    a_out = np.empty((E, R, n))
+    theta = np.empty((E, K))
+    Tp = np.empty((m, R))
     cost = np.empty(E)
     for p0 in range(0, E, L):
         pb = min(L, E - p0)
@@ -862,41 +833,17 @@ def fit_linear_stats_jit(C, S, Rr, center, y0, a0, tt, neff, ridge, slope_ridge)
             Rb.fill(0.0)
             Eo.fill(0.0)
             Pb.fill(0.0)
-        for k in range(npairs):
-            for j in range(nq0):
-                for q in range(pb):
-                    Sb[k, j, q] = S[p0 + q, k, j]
+        _to_lanes(S, p0, pb, Sb)
+        for q in range(pb):
+            _lane_inputs(C, y0, a0, center, Rr[p0 + q], p0 + q, q, Rb, Eo, Pb)
+        _solve_lanes(Sb, Rb, Eo, qidx, Pb, lam, G, rhs, bad, theta, p0, pb)
         for q in range(pb):
             p = p0 + q
-            for a in range(R):
-                for u in range(m):
-                    Rb[a, u, q] = Rr[p, a, u]
-                for i in range(n):
-                    Eo[a, 1 + i, q] = C[p, a, i] - center[i]
-                Pb[a * m, q] = y0[p, a]
-                for i in range(n):
-                    Pb[a * m + 1 + i, q] = a0[p, a, i]
-        _assemble(Sb, Rb, Eo, qidx, Pb, lam, G, rhs)
-        _cholesky_solve_lanes(G, rhs, bad)
-        for q in range(pb):
-            p = p0 + q
-            if bad[q]:
-                theta[:] = _lu_lane(Sb, Rb, Eo, qidx, Pb, q, lam)
-            else:
-                for j in range(K):
-                    theta[j] = rhs[j, q]
-            # theta' = T' theta in z coordinates: (y - a . (c - center), a)
-            for a in range(R):
-                y = theta[a * m]
-                for i in range(n):
-                    y -= theta[a * m + 1 + i] * Eo[a, 1 + i, q]
-                tz[a, 0] = y
-                for i in range(n):
-                    tz[a, 1 + i] = theta[a * m + 1 + i]
+            _z_consequents(theta[p], Eo, q, Tp)  # theta' = (y - a . (c - center), a)
             lin = 0.0
             for a in range(R):
                 for u in range(m):
-                    lin += tz[a, u] * Rr[p, a, u]
+                    lin += Tp[u, a] * Rr[p, a, u]
             quad = 0.0
             k = 0
             for a in range(R):
@@ -904,39 +851,41 @@ def fit_linear_stats_jit(C, S, Rr, center, y0, a0, tt, neff, ridge, slope_ridge)
                     acc = 0.0
                     for u in range(m):
                         for v in range(m):
-                            acc += tz[a, u] * S[p, k, qidx[u, v]] * tz[b, v]
+                            acc += Tp[u, a] * S[p, k, qidx[u, v]] * Tp[v, b]
                     quad += acc if a == b else 2.0 * acc
                     k += 1
             cost[p] = max(tt - 2.0 * lin + quad, 0.0) / neff
-            for a in range(R):
-                y_out[p, a] = theta[a * m]
-                for i in range(n):
-                    a_out[p, a, i] = theta[a * m + 1 + i]
+    y_out, a_out = _unpack(theta, R, n)
     return y_out, a_out, cost
 
 
 @njit(fastmath={"reassoc", "contract"})
-def fit_outputs_given_slopes32_jit(C, W, XT, t, wts, y0, A, lam):
-    """:func:`fit_outputs_given_slopes_jit` in single precision: the firing, the slopes' part
-    and the sums over rows in float32 (twice the vector width), the R x R solve and the cost's
-    division in float64. ``C``, ``W``, ``A`` (P, R, n), ``XT`` (n, N), ``t`` and ``wts`` (N,)
-    are float32; ``y0`` (P, R) float64. Outputs and costs agree with the float64 kernel to about
-    1e-5 relative: enough to rank children, not to fit a model."""
+def fit_outputs_given_slopes_jit(C, W, XT, t, wts, y0, A, lam):
+    """:func:`genfuzzy.consequents.fit_outputs_given_slopes`: (outputs (P, R), cost (P,), unfired (P,)).
+
+    Per chromosome: the firing, the targets less the slopes' part, the R x R weighted Gram of
+    the firing and its LU solve (float64); ``lam`` is the outputs' ridge weight. ``C``, ``W``,
+    ``A`` (P, R, n), ``XT`` (n, N), ``t`` and ``wts`` (N,) share one precision, the one the
+    firing and the sums over rows run in (float32: twice the vector width, outputs and costs to
+    about 1e-5 of float64, enough to rank children); ``y0`` (P, R) is float64. The sums over
+    rows may be reassociated (vectorized).
+    """
     P, R, n = C.shape
     N = XT.shape[1]
-    one = np.float32(1.0)
-    zero = np.float32(0.0)
-    two = np.float32(2.0)
+    real = XT.dtype.type
+    one = real(1.0)
+    zero = real(0.0)
+    two = real(2.0)
     neff = 0.0
     for s in range(N):
         neff += wts[s]
-    f = np.empty((R, N), dtype=np.float32)
-    tot = np.empty(N, dtype=np.float32)
-    tp = np.empty(N, dtype=np.float32)
-    lin = np.empty(N, dtype=np.float32)
-    fw = np.empty((R, N), dtype=np.float32)
-    cs = np.empty(n, dtype=np.float32)
-    hs = np.empty(n, dtype=np.float32)
+    f = np.empty((R, N), dtype=XT.dtype)
+    tot = np.empty(N, dtype=XT.dtype)
+    tp = np.empty(N, dtype=XT.dtype)
+    lin = np.empty(N, dtype=XT.dtype)
+    fw = np.empty((R, N), dtype=XT.dtype)
+    cs = np.empty(n, dtype=XT.dtype)
+    hs = np.empty(n, dtype=XT.dtype)
     G = np.empty((R, R))
     b = np.empty(R)
     y_out = np.empty((P, R))
@@ -1019,7 +968,7 @@ def fit_outputs_given_slopes32_jit(C, W, XT, t, wts, y0, A, lam):
         y = _lu_small(G, b)
         for a in range(R):
             fa = f[a]
-            ya = np.float32(y[a])
+            ya = real(y[a])
             for s in range(N):
                 tp[s] -= fa[s] * ya
         sse = zero
