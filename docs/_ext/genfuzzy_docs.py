@@ -364,6 +364,8 @@ def seeds_5_9_table() -> str:
     runs: dict = {}
     pattern = re.compile(r"(\w+)=(\[[^\]]*\]|\S+)")
     for line in (RESULTS / "paper" / "seeds5-9.log").read_text().splitlines():
+        if line.startswith("#"):  # the provenance line
+            continue
         fields = dict(pattern.findall(line))
         if fields:
             runs.setdefault(float(fields["m"]), []).append(fields)
@@ -890,8 +892,9 @@ def online_bench_page() -> str:
     recorded = _bench_recorded(m, versions=False)
     c = bench["controller"]
     labels = {
-        "default": "default (2 generations per sample, 8 full fits of 40 children each)",
-        "previous_default": "previous default (every child fully fitted)",
+        "default": "default (2 generations per sample, 8 full fits of 40 children each, survivors from their sums)",
+        "previous_default": "default without the survivors' sliding sums (every fit over the rows)",
+        "every_child_fitted": "earlier default: every child fully fitted, every fit over the rows",
         "one_generation": "default at 1 generation per sample",
         "paper_identifier": "the paper's identifier",
         "default_again": "default, again at the end",
