@@ -180,10 +180,11 @@ def test_stream_log_run_memory_does_not_grow_with_its_length(monkeypatch, contro
     n = 1000
     base = {**TINY, "controller": controller, "reference": {"period": 20.0}, **extra}
     short, long = (scenario_from_mapping({**base, "duration": m * 0.05}, "m").loop for m in (n, 4 * n))
-    warm_up = scenario_from_mapping({**base, "duration": 20.0}, "m").loop
     tracemalloc.start()
     try:
-        _peak_bytes(warm_up, StreamLog(None))  # first-call allocations (imports, caches)
+        # first-call allocations (imports, caches, a kernel compiled on a cold cache), on the
+        # longest run, so that none is first met inside a probed one
+        _peak_bytes(long, StreamLog(None))
         # A log chunk shorter than N: a run shorter than one chunk would peak lower at its flush.
         stream = [_peak_bytes(c, StreamLog(None, log_every=10**9, chunk=100)) for c in (short, long)]
         memory = [_peak_bytes(c, None) for c in (short, long)] if control else None
