@@ -186,7 +186,12 @@ def test_stream_log_run_memory_does_not_grow_with_its_length(monkeypatch, contro
         # longest run, so that none is first met inside a probed one
         _peak_bytes(long, StreamLog(None))
         # A log chunk shorter than N: a run shorter than one chunk would peak lower at its flush.
-        stream = [_peak_bytes(c, StreamLog(None, log_every=10**9, chunk=100)) for c in (short, long)]
+        # each probe twice, the lesser peak kept: what another thread of the worker allocates
+        # meanwhile only ever adds to a peak
+        stream = [
+            min(_peak_bytes(c, StreamLog(None, log_every=10**9, chunk=100)) for _ in range(2))
+            for c in (short, long)
+        ]
         memory = [_peak_bytes(c, None) for c in (short, long)] if control else None
     finally:
         tracemalloc.stop()
