@@ -148,8 +148,20 @@ def encode(centers, widths, outputs) -> np.ndarray:
             "encode needs centers and widths of one shape (..., R, n) and outputs (..., R), got "
             f"{c.shape}, {w.shape} and {y.shape}"
         )
+    return _join(c, w, y, None)
+
+
+def _join(c, w, y, a) -> np.ndarray:
+    """The genes of validated rule arrays (``a``: slopes or None), filled into one new array."""
     lead, (R, n) = c.shape[:-2], c.shape[-2:]
-    return np.concatenate([c.reshape(*lead, R * n), w.reshape(*lead, R * n), y], axis=-1)
+    Rn = R * n
+    out = np.empty(lead + (2 * Rn + R + (0 if a is None else Rn),))
+    out[..., :Rn] = c.reshape(*lead, Rn)
+    out[..., Rn : 2 * Rn] = w.reshape(*lead, Rn)
+    out[..., 2 * Rn : 2 * Rn + R] = y
+    if a is not None:
+        out[..., 2 * Rn + R :] = a.reshape(*lead, Rn)
+    return out
 
 
 def decode(genes, n_rules: int, n_inputs: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -174,10 +186,15 @@ def decode(genes, n_rules: int, n_inputs: int) -> tuple[np.ndarray, np.ndarray, 
             f"genes must have {G} genes on the last axis for {n_rules} rules and {n_inputs} inputs, "
             f"got shape {g.shape}"
         )
-    R, n, lead = n_rules, n_inputs, g.shape[:-1]
-    centers = np.ascontiguousarray(g[..., : R * n].reshape(*lead, R, n))
-    widths = np.ascontiguousarray(g[..., R * n : 2 * R * n].reshape(*lead, R, n))
-    outputs = np.ascontiguousarray(g[..., 2 * R * n :])
+    return _split(g, n_rules, n_inputs)
+
+
+def _split(g: np.ndarray, R: int, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Centers, widths and outputs (C-contiguous) of float64 genes of either layout."""
+    lead, Rn = g.shape[:-1], R * n
+    centers = np.ascontiguousarray(g[..., :Rn].reshape(*lead, R, n))
+    widths = np.ascontiguousarray(g[..., Rn : 2 * Rn].reshape(*lead, R, n))
+    outputs = np.ascontiguousarray(g[..., 2 * Rn : 2 * Rn + R])
     return centers, widths, outputs
 
 
@@ -188,22 +205,27 @@ def n_genes_linear(n_rules: int, n_inputs: int) -> int:
 
 def encode_linear(centers, widths, outputs, slopes) -> np.ndarray:
     """Genes (..., G) of first-order rules: :func:`encode`'s layout, then the slopes (..., R, n) rule-major."""
-    slopes = np.asarray(slopes, dtype=np.float64)
-    return np.concatenate(
-        [encode(centers, widths, outputs), slopes.reshape(slopes.shape[:-2] + (-1,))], axis=-1
-    )
+    c = np.asarray(centers, dtype=np.float64)
+    w = np.asarray(widths, dtype=np.float64)
+    y = np.asarray(outputs, dtype=np.float64)
+    a = np.asarray(slopes, dtype=np.float64)
+    if c.ndim < 2 or w.shape != c.shape or a.shape != c.shape or y.shape != c.shape[:-1]:
+        raise ValueError(
+            "encode_linear needs centers, widths and slopes of one shape (..., R, n) and outputs "
+            f"(..., R), got {c.shape}, {w.shape}, {a.shape} and {y.shape}"
+        )
+    return _join(c, w, y, a)
 
 
 def decode_linear(genes, n_rules: int, n_inputs: int):
     """Inverse of :func:`encode_linear`: centers, widths (..., R, n), outputs (..., R), slopes (..., R, n)."""
     genes = np.asarray(genes, dtype=np.float64)
-    g0 = n_genes(n_rules, n_inputs)
-    if genes.shape[-1] != n_genes_linear(n_rules, n_inputs):
-        raise ValueError(
-            f"genes must have {n_genes_linear(n_rules, n_inputs)} entries, got {genes.shape[-1]}"
-        )
-    c, w, y = decode(genes[..., :g0], n_rules, n_inputs)
-    return c, w, y, genes[..., g0:].reshape(genes.shape[:-1] + (n_rules, n_inputs))
+    G = n_genes_linear(n_rules, n_inputs)
+    if genes.ndim < 1 or genes.shape[-1] != G:
+        raise ValueError(f"genes must have {G} entries, got {genes.shape[-1] if genes.ndim else 'a scalar'}")
+    c, w, y = _split(genes, n_rules, n_inputs)
+    slopes = genes[..., G - n_rules * n_inputs :].reshape(genes.shape[:-1] + (n_rules, n_inputs))
+    return c, w, y, slopes
 
 
 # ----------------------------------------------------------------------------------------------

@@ -467,9 +467,9 @@ def evaluate_genes(
     c, w, y, a = config.decode(genes)
     y_prior, a_prior = y, a
     if prior is not None:
-        y_prior = np.broadcast_to(prior[0], y.shape)
+        y_prior = _tiled(prior[0], y.shape)
         if a is not None:
-            a_prior = np.broadcast_to(prior[1], a.shape)
+            a_prior = _tiled(prior[1], a.shape)
     if config.linear:
         y, a, cost, unfired = fit_linear(
             c, w, y_prior, a_prior, Xn, t, config.ridge, weights, config.slope_ridge
@@ -484,12 +484,20 @@ def evaluate_genes(
     return cost, genes, unfired
 
 
+def _tiled(value, shape) -> np.ndarray:
+    """``value`` repeated to ``shape`` in a new array (a prior for every chromosome; cheaper
+    than ``np.broadcast_to`` and the copy the compiled fits would make of it)."""
+    out = np.empty(shape)
+    out[...] = value
+    return out
+
+
 def _screen(children, Xn, t, config: IdentifierConfig, weights, prior, k: int):
     """The ``k`` children of the cheapest screen cost (their outputs fitted with their slopes
     held, toward ``prior``'s outputs or, without a prior, their own), and (cost, genes) of the
     others with their screen fit."""
     c, w, y, a = config.decode(children)
-    y_prior = y if prior is None else np.broadcast_to(prior[0], y.shape)
+    y_prior = y if prior is None else _tiled(prior[0], y.shape)
     y_held, cost, _ = fit_outputs_given_slopes(c, w, y_prior, a, Xn, t, config.ridge, weights, single=True)
     cost = np.where(np.isfinite(cost), cost, np.inf)
     order = np.argsort(cost, kind="stable")
@@ -506,7 +514,7 @@ def _evaluate(genes, Xn, t, config: IdentifierConfig, weights, prior, stats):
         return cost, genes, None
     c, w, y, a = config.decode(genes)
     if prior is not None:
-        y, a = np.broadcast_to(prior[0], y.shape), np.broadcast_to(prior[1], a.shape)
+        y, a = _tiled(prior[0], y.shape), _tiled(prior[1], a.shape)
     y, a, cost, _, S, Rr = fit_linear_keep(
         c, w, y, a, Xn, t, config.ridge, weights, config.slope_ridge, stats.center
     )
@@ -518,7 +526,7 @@ def _refit(stats: SlidingStats, rows, genes, N: int, t, config: IdentifierConfig
     """(cost, genes) of the population ``rows`` (genes ``genes``) refitted from their sums."""
     c, w, y, a = config.decode(genes)
     if prior is not None:
-        y, a = np.broadcast_to(prior[0], y.shape), np.broadcast_to(prior[1], a.shape)
+        y, a = _tiled(prior[0], y.shape), _tiled(prior[1], a.shape)
     if weights is None:
         tt, neff = float(t @ t), float(N)
     else:
