@@ -685,6 +685,35 @@ def test_detector_rescales_the_prior_by_the_least_squares_gain(monkeypatch):
     assert not np.allclose(after[0], gains[-1] * base[0], rtol=1e-9)
 
 
+def test_search_widens_for_the_rescale_period_after_a_detection(monkeypatch):
+    """Each online generation fully fits ``identifier.online_full_fits`` children, and
+    ``detect.full_fits`` from the detecting sample on for ``detect.rescale`` s (one call per
+    sample here: one generation per sample)."""
+    from genfuzzy.identification import Identifier
+
+    budgets = []
+    original = Identifier.generation
+
+    def spy(self, Xn, t, rng, *, moved, weights=None, prior=None, full_fits=None, stats=None):
+        if t.size == 100:
+            budgets.append(full_fits)
+        return original(
+            self, Xn, t, rng, moved=moved, weights=weights, prior=prior, full_fits=full_fits, stats=stats
+        )
+
+    monkeypatch.setattr(Identifier, "generation", spy)
+    detect = {"ratio": 50.0, "holdoff": 6.0, "rescale": 2.0, "full_fits": 7}
+    sc, res = _detect_run(detect, identifier={**CATCH_BASE["identifier"], "online_full_fits": 3})
+    assert len(res.detections) == 1
+    dt = sc.loop.dt
+    j0 = int(round(res.detections[0] / dt)) - (sc.loop.identifier.regressor.first_row + 1)
+    steps = int(round(2.0 / dt))
+    assert set(budgets[:j0]) == {3}
+    assert set(budgets[j0 : j0 + steps + 1]) == {7}
+    assert set(budgets[j0 + steps + 1 :]) == {3} and len(budgets) > j0 + steps + 1
+    assert (DetectConfig().full_fits, scenario_from_mapping({}).loop.online_full_fits) == (8, 4)
+
+
 def test_rescale_gain_matches_the_physics_of_the_load_change(monkeypatch):
     """2 -> 4 kg with the default identifier: the fitted gain settles between the growth of the
     inertia (J_total 2.5 -> 4.5 kg m^2: 1.8x) and of gravity (2x), the two terms that carry the

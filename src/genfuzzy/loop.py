@@ -110,7 +110,7 @@ class LoopConfig:
         2, key="identifier.generations_per_sample", low=0, high=1000, integer=True, doc="online (0: frozen)"
     )
     online_full_fits: int = setting(
-        8,
+        4,
         key="identifier.online_full_fits",
         low=1,
         high=10**6,

@@ -201,6 +201,7 @@ class OnlineIdentifier:
         self._rescale_base = None  # the prior held at the last detection, while the rescale lasts
         self._rescale_rows = 0
         self._rescale_end = -1
+        self._widened_end = -1  # the last sample of the widened search after a detection
         self.stats = None
         cfg = ident.config
         if self.sliding and HAVE_NUMBA and cfg.linear and config.generations_per_sample > 0:
@@ -234,6 +235,7 @@ class OnlineIdentifier:
             self.stats.slide(row_n, target, 1.0, *leaving, scale)
         self._update_rescale(k)
         Xw, tw, weights = self._data()
+        full_fits = config.detect.full_fits if k <= self._widened_end else config.online_full_fits
         ran = False
         if Xw.shape[0] >= min(config.window, 4 * spec.n_inputs):
             for g in range(config.generations_per_sample):
@@ -244,7 +246,7 @@ class OnlineIdentifier:
                     moved=(g == 0),
                     weights=weights,
                     prior=self.prior,
-                    full_fits=config.online_full_fits,
+                    full_fits=full_fits,
                     stats=self.stats,
                 )
             self._average_prior()
@@ -264,6 +266,7 @@ class OnlineIdentifier:
         detect = self.config.detect
         self.window.discount(detect.discount)
         self.detections.append(k * self.dt)
+        self._widened_end = k + int(round(detect.rescale / self.dt))
         if detect.rescale > 0 and self.prior is not None:
             self._rescale_base, self._rescale_rows = self.prior, 0
             self._rescale_end = k + int(round(detect.rescale / self.dt))
