@@ -27,14 +27,15 @@ from genfuzzy.scenarios import scenario_from_mapping
 #: The controllers of section 6: name -> identifier settings over the default.
 CONTROLLERS = {
     "default": {},
-    "previous_default": {},
+    "previous_default": {"online_full_fits": 8},
+    "without_sliding_sums": {},
     "every_child_fitted": {"online_full_fits": 40},
     "one_generation": {"generations_per_sample": 1},
     "paper_identifier": {"preset": "paper"},
 }
 #: The controllers run without the sliding sums (every fit passes over the window's rows): the
-#: default before them, and the default before the children's screen.
-UNSLID = ("previous_default", "every_child_fitted")
+#: default without them, and the default before the children's screen.
+UNSLID = ("without_sliding_sums", "every_child_fitted")
 GROWTH = {"window": (100, 200, 400, 800, 1600), "rules": (5, 10, 20, 40), "inputs": (4, 5, 6, 7, 8)}
 #: The parts of a sample timed in section 6 (functions the identifier calls, by module attribute).
 PARTS = {

@@ -2,7 +2,8 @@
 
     python scripts/paper_seeds.py --seeds 5:10 --workers 2 --out docs/results/paper/seeds5-9.log
 
-The 2 -> 3, 4 and 1 kg scenarios at the defaults (200 s, the change at 60 s), run through
+The 2 -> 3, 4 and 1 kg scenarios at the defaults (200 s, the change at 60 s; ``--set KEY=VALUE``
+overrides a setting as in ``genfuzzy paper``, for the design notes' studies), run through
 :func:`genfuzzy.run_scenario`; ``x`` is the final RMSE over the exact-model inverse's of the same
 change in ``docs/results/compare/summary.json`` (option ``--bound``). The first line records the
 command, commit, date and machine.
@@ -21,14 +22,15 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from genfuzzy.experiments import run_scenario
+from genfuzzy.scenarios import apply_overrides
 from genfuzzy.suites import paper_scenarios
 
 MASSES = (3, 4, 1)
 
 
 def one(task) -> dict:
-    mass, seed = task
-    scenario = paper_scenarios(False, {"seed": seed})[f"mass-{mass}kg"]
+    mass, seed, sets = task
+    scenario = paper_scenarios(False, apply_overrides({"seed": seed}, sets))[f"mass-{mass}kg"]
     _, s = run_scenario(scenario, None, figures=False, stream=False)
     return {"mass": float(mass), "seed": seed, **s}
 
@@ -47,11 +49,13 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", default="5:10", help="first:last+1")
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--bound", type=Path, default=Path("docs/results/compare/summary.json"))
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a setting")
     ap.add_argument("--out", required=True, type=Path)
     args = ap.parse_args(argv)
     first, last = (int(v) for v in args.seeds.split(":"))
     bounds = json.loads(args.bound.read_text())["scenarios"]
-    tasks = [(m, s) for m in MASSES for s in range(first, last)]
+    paper_scenarios(False, apply_overrides({}, args.set))  # a bad setting fails here, before any run
+    tasks = [(m, s, args.set) for m in MASSES for s in range(first, last)]
     with ProcessPoolExecutor(args.workers) as pool:
         runs = list(pool.map(one, tasks))
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout

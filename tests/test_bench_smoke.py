@@ -84,6 +84,7 @@ def test_bench_quick(tmp_path):
     assert set(ctrl["runs"]) == {
         "default",
         "previous_default",
+        "without_sliding_sums",
         "every_child_fitted",
         "one_generation",
         "paper_identifier",

@@ -685,10 +685,11 @@ def test_detector_rescales_the_prior_by_the_least_squares_gain(monkeypatch):
     assert not np.allclose(after[0], gains[-1] * base[0], rtol=1e-9)
 
 
-def test_search_widens_for_the_rescale_period_after_a_detection(monkeypatch):
-    """Each online generation fully fits ``identifier.online_full_fits`` children, and
-    ``detect.full_fits`` from the detecting sample on for ``detect.rescale`` s (one call per
-    sample here: one generation per sample)."""
+@pytest.mark.parametrize("steady, after", [(3, 7), (9, 9)])
+def test_search_widens_for_the_rescale_period_after_a_detection(monkeypatch, steady, after):
+    """Each online generation fully fits ``identifier.online_full_fits`` children, and at least
+    ``detect.full_fits`` (7 here) from the detecting sample on for ``detect.rescale`` s (one
+    call per sample here: one generation per sample); a larger budget is never narrowed."""
     from genfuzzy.identification import Identifier
 
     budgets = []
@@ -703,14 +704,14 @@ def test_search_widens_for_the_rescale_period_after_a_detection(monkeypatch):
 
     monkeypatch.setattr(Identifier, "generation", spy)
     detect = {"ratio": 50.0, "holdoff": 6.0, "rescale": 2.0, "full_fits": 7}
-    sc, res = _detect_run(detect, identifier={**CATCH_BASE["identifier"], "online_full_fits": 3})
+    sc, res = _detect_run(detect, identifier={**CATCH_BASE["identifier"], "online_full_fits": steady})
     assert len(res.detections) == 1
     dt = sc.loop.dt
     j0 = int(round(res.detections[0] / dt)) - (sc.loop.identifier.regressor.first_row + 1)
     steps = int(round(2.0 / dt))
-    assert set(budgets[:j0]) == {3}
-    assert set(budgets[j0 : j0 + steps + 1]) == {7}
-    assert set(budgets[j0 + steps + 1 :]) == {3} and len(budgets) > j0 + steps + 1
+    assert set(budgets[:j0]) == {steady}
+    assert set(budgets[j0 : j0 + steps + 1]) == {after}
+    assert set(budgets[j0 + steps + 1 :]) == {steady} and len(budgets) > j0 + steps + 1
     assert (DetectConfig().full_fits, scenario_from_mapping({}).loop.online_full_fits) == (8, 4)
 
 

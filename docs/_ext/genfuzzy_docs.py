@@ -712,6 +712,15 @@ def choices_page() -> str:
             "Generations per sample over the paper's full 200 s runs (seeds 0-4):",
             "",
             provenance("choices-gps-1"),
+            "",
+            "With the screen and the sliding sums: 4 children fully fitted throughout (seeds 0-9), and "
+            "one generation per sample (the first four 3 kg runs); the design notes' "
+            "[search](design.md#the-search-4-children-fully-fitted-8-for-10-s-after-a-detected-change) "
+            "compares them with the default:",
+            "",
+            provenance("choices-full-fits-4"),
+            "",
+            provenance("choices-gps-1-sums"),
         ]
     )
 
@@ -892,8 +901,9 @@ def online_bench_page() -> str:
     recorded = _bench_recorded(m, versions=False)
     c = bench["controller"]
     labels = {
-        "default": "default (2 generations per sample, 8 full fits of 40 children each, survivors from their sums)",
-        "previous_default": "default without the survivors' sliding sums (every fit over the rows)",
+        "default": "default (2 generations per sample, 4 full fits of 40 children each, survivors from their sums)",
+        "previous_default": "previous default: 8 full fits of 40 children in every generation",
+        "without_sliding_sums": "default without the survivors' sliding sums (every fit over the rows)",
         "every_child_fitted": "earlier default: every child fully fitted, every fit over the rows",
         "one_generation": "default at 1 generation per sample",
         "paper_identifier": "the paper's identifier",

@@ -31,8 +31,8 @@ class DetectConfig:
 
     After a detection, for ``rescale`` s the least-squares prior is the one held at the detection
     times a gain fitted to the new rows (a load change mostly scales the inverse), and every
-    online generation gives ``full_fits`` children the full least squares instead of
-    ``identifier.online_full_fits`` (the search is widest while the model re-forms).
+    online generation gives at least ``full_fits`` children the full least squares (instead of
+    ``identifier.online_full_fits``): the search is widest while the model re-forms.
     """
 
     ratio: float = setting(400.0, low=0, high=1e6, doc="innovation-to-cost ratio of a change (0: off)")
@@ -45,7 +45,11 @@ class DetectConfig:
     rescale: float = setting(10.0, low=0, high=1e6, unit="s", doc="prior rescaled for this long (0: off)")
     filter_scale: float = setting(0.05, low=0, low_open=True, high=1e3, doc="ratio factor under the filter")
     full_fits: int = setting(
-        8, low=1, high=10**6, integer=True, doc="children fully fitted per online generation for `rescale` s"
+        8,
+        low=1,
+        high=10**6,
+        integer=True,
+        doc="children fully fitted per online generation for `rescale` s, at least",
     )
 
     def __post_init__(self):

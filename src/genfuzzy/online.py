@@ -235,7 +235,9 @@ class OnlineIdentifier:
             self.stats.slide(row_n, target, 1.0, *leaving, scale)
         self._update_rescale(k)
         Xw, tw, weights = self._data()
-        full_fits = config.detect.full_fits if k <= self._widened_end else config.online_full_fits
+        full_fits = config.online_full_fits
+        if k <= self._widened_end:  # widest while the model re-forms after a detected change
+            full_fits = max(full_fits, config.detect.full_fits)
         ran = False
         if Xw.shape[0] >= min(config.window, 4 * spec.n_inputs):
             for g in range(config.generations_per_sample):
