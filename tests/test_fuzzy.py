@@ -372,6 +372,22 @@ def test_gene_layout_errors():
         n_genes(0, 6)
     with pytest.raises(ValueError, match="encode needs"):
         encode(np.zeros((60, 6)), np.zeros((60, 5)), np.zeros(60))
+    from genfuzzy.fuzzy import decode_linear, encode_linear
+
+    with pytest.raises(ValueError, match="encode_linear needs"):
+        encode_linear(np.zeros((2, 3, 4)), np.zeros((2, 3, 4)), np.zeros((2, 3)), np.zeros((3, 4)))
+    with pytest.raises(ValueError, match="39 entries"):
+        decode_linear(np.zeros((2, 38)), 3, 4)
+    with pytest.raises(ValueError, match="a scalar"):
+        decode_linear(np.float64(1.0), 3, 4)
+    rng = np.random.default_rng(0)
+    c, w, y, a = rng.random((2, 3, 4)), rng.random((2, 3, 4)), rng.random((2, 3)), rng.random((2, 3, 4))
+    genes = encode_linear(c, w, y, a)  # the layout by hand: centers, widths, outputs, slopes
+    np.testing.assert_array_equal(
+        genes, np.concatenate([c.reshape(2, 12), w.reshape(2, 12), y, a.reshape(2, 12)], 1)
+    )
+    for u, v in zip(decode_linear(genes, 3, 4), (c, w, y, a), strict=True):
+        np.testing.assert_array_equal(u, v)
 
 
 def test_shape_errors_name_the_argument():
