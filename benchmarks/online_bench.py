@@ -2,11 +2,12 @@
 
 Imported by ``bench.py`` (sections 6-8), which pins every thread pool to one thread first:
 
-6. ``controller``: the default controller, the default at one generation per sample and the
-   paper's identifier, one after another in one process on the nominal scenario; each sample's
-   wall time (median, p99, max, samples over dt), the default once more at the end (the drift
-   of the machine's speed), and, from another run of the default with timers around its parts,
-   where a sample's time goes;
+6. ``controller``: the default controller, the previous defaults, the default at one generation
+   per sample and the paper's identifier, one after another in one process on the nominal
+   scenario, in three rounds (each round runs every controller once, so the machine's drift
+   reaches them alike); each sample's wall time (medians over the rounds of the median and p99,
+   the largest max, the samples over dt), and, from another run of the default with timers
+   around its parts, where a sample's time goes;
 7. ``growth``: the default's median ms per sample against the window length, the rules and the
    inputs (angle lags), one changed at a time, with log-log exponents;
 8. ``load``: a 200 s run with a mass change at 60 s while ``--load-procs`` busy processes run
@@ -139,16 +140,41 @@ def _split(quick: bool) -> dict:
     }
 
 
+#: Rounds of section 6: every controller once per round, in turn, so a drift of the machine's
+#: speed (up to a third within minutes on a shared host) reaches them all alike.
+ROUNDS = 3
+
+
+def _rounds(runs: list) -> dict:
+    """One controller's runs over the rounds: medians of their medians, p99s and means; the
+    largest max; the samples over dt of all rounds."""
+    med = lambda key: float(np.median([r[key] for r in runs]))  # noqa: E731
+    return {
+        **runs[0],
+        "samples": sum(r["samples"] for r in runs),
+        "ms_per_sample": med("ms_per_sample"),
+        "median_ms": med("median_ms"),
+        "p99_ms": med("p99_ms"),
+        "max_ms": max(r["max_ms"] for r in runs),
+        "samples_over_dt": sum(r["samples_over_dt"] for r in runs),
+        "round_medians_ms": [r["median_ms"] for r in runs],
+    }
+
+
 def bench_controller(quick: bool, log) -> dict:
-    runs = {}
-    for name, identifier in [*CONTROLLERS.items(), ("default_again", {})]:
-        runs[name] = _run(_mapping(quick, identifier=identifier), f"bench-{name}", name not in UNSLID)
-        log(f"[6] {name}: median {runs[name]['median_ms']:.3f} ms, p99 {runs[name]['p99_ms']:.3f} ms")
+    rounds: dict[str, list] = {name: [] for name in CONTROLLERS}
+    for k in range(1 if quick else ROUNDS):
+        for name, identifier in CONTROLLERS.items():
+            run = _run(_mapping(quick, identifier=identifier), f"bench-{name}", name not in UNSLID)
+            rounds[name].append(run)
+            log(f"[6] round {k + 1} {name}: median {run['median_ms']:.3f} ms, p99 {run['p99_ms']:.3f} ms")
+    runs = {name: _rounds(r) for name, r in rounds.items()}
     split = _split(quick)
     log(f"[6] split {split['parts_ms']}")
     d, o = runs["default"], runs["paper_identifier"]
     return {
         "scenario": _mapping(quick),
+        "rounds": 1 if quick else ROUNDS,
         "controllers": CONTROLLERS,
         "without_sliding_sums": list(UNSLID),
         "runs": runs,
@@ -243,9 +269,10 @@ def online_table(res: dict) -> list:
             f"6. online controller, wall ms per sample ({c['scenario']['duration']:g} s nominal run)"
         )
         for name, r in c["runs"].items():
+            rounds = ", ".join(f"{v:.2f}" for v in r.get("round_medians_ms", []))
             lines.append(
-                f"   {name:<18} median {r['median_ms']:7.3f}  p99 {r['p99_ms']:7.3f}  max {r['max_ms']:7.3f}"
-                f"   over dt {r['samples_over_dt']} of {r['samples']}"
+                f"   {name:<22} median {r['median_ms']:7.3f}  p99 {r['p99_ms']:7.3f}  max {r['max_ms']:7.3f}"
+                f"   over dt {r['samples_over_dt']} of {r['samples']}   round medians [{rounds}]"
             )
         parts = ", ".join(f"{k} {v:.3f}" for k, v in c["split"]["parts_ms"].items())
         lines.append(f"   split of the default's sample (mean ms): {parts}")

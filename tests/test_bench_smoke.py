@@ -88,7 +88,6 @@ def test_bench_quick(tmp_path):
         "every_child_fitted",
         "one_generation",
         "paper_identifier",
-        "default_again",
     }
     for run in ctrl["runs"].values():
         assert run["status"] == "complete" and run["samples"] > 0

@@ -907,7 +907,6 @@ def online_bench_page() -> str:
         "every_child_fitted": "earlier default: every child fully fitted, every fit over the rows",
         "one_generation": "default at 1 generation per sample",
         "paper_identifier": "the paper's identifier",
-        "default_again": "default, again at the end",
     }
     rows = [
         [labels.get(k, k), num(r["median_ms"]), num(r["p99_ms"]), num(r["max_ms"]), str(r["samples_over_dt"])]
@@ -924,7 +923,8 @@ def online_bench_page() -> str:
         provenance("bench-online", recorded),
         "",
         f"**The online controllers side by side** ({c['scenario']['duration']:g} s nominal run at dt = 50 ms, "
-        "one after another in one process; wall ms per sample):",
+        f"one after another in one process, in {c.get('rounds', 1)} rounds of every controller in turn; "
+        "wall ms per sample, medians over the rounds, the largest max, the samples over dt of all rounds):",
         "",
         table(["controller", "median", "p99", "max", "samples over dt"], rows),
         "",
