@@ -187,24 +187,34 @@ def test_window_ages_count_from_the_newest_row():
         assert sorted(win.ages().tolist()) == list(range(min(j + 1, 5)))
 
 
-def test_forgetting_weighs_rows_by_their_age(monkeypatch):
-    """With ``forgetting`` the identifier gets weights exp(-age dt / tau) over its window, the
-    newest row (target u(k - lead), the voltage applied lead samples before) weighing 1."""
+def _spy_generation(monkeypatch, record) -> None:
+    """Wrap ``Identifier.generation``: ``record(self, Xn, t, weights, prior, full_fits)`` sees
+    every call's arguments before it runs."""
     from genfuzzy.identification import Identifier
 
-    tau = 0.5
-    sc = _scenario(identifier={"window": 40, "warm_generations": 3, "forgetting": tau}, duration=4.0)
-    seen = []
     original = Identifier.generation
 
     def spy(self, Xn, t, rng, *, moved, weights=None, prior=None, full_fits=None, stats=None):
-        if t.size == 40:  # the online window (the warm start's offline generations have more rows)
-            seen.append((t.copy(), None if weights is None else weights.copy()))
+        record(self, Xn, t, weights, prior, full_fits)
         return original(
             self, Xn, t, rng, moved=moved, weights=weights, prior=prior, full_fits=full_fits, stats=stats
         )
 
     monkeypatch.setattr(Identifier, "generation", spy)
+
+
+def test_forgetting_weighs_rows_by_their_age(monkeypatch):
+    """With ``forgetting`` the identifier gets weights exp(-age dt / tau) over its window, the
+    newest row (target u(k - lead), the voltage applied lead samples before) weighing 1."""
+    tau = 0.5
+    sc = _scenario(identifier={"window": 40, "warm_generations": 3, "forgetting": tau}, duration=4.0)
+    seen = []
+
+    def record(self, Xn, t, weights, prior, full_fits):
+        if t.size == 40:  # the online window (the warm start's offline generations have more rows)
+            seen.append((t.copy(), None if weights is None else weights.copy()))
+
+    _spy_generation(monkeypatch, record)
     res = run_online(sc.loop, 0)
     assert res.status == "complete" and len(seen) > 10
     dt, lead = sc.loop.dt, sc.loop.identifier.regressor.lead
@@ -218,19 +228,13 @@ def test_forgetting_weighs_rows_by_their_age(monkeypatch):
 
 
 def test_forgetting_off_passes_no_weights(monkeypatch):
-    from genfuzzy.identification import Identifier
-
     seen = []
-    original = Identifier.generation
 
-    def spy(self, Xn, t, rng, *, moved, weights=None, prior=None, full_fits=None, stats=None):
+    def record(self, Xn, t, weights, prior, full_fits):
         if t.size == 40:
             seen.append(weights)
-        return original(
-            self, Xn, t, rng, moved=moved, weights=weights, prior=prior, full_fits=full_fits, stats=stats
-        )
 
-    monkeypatch.setattr(Identifier, "generation", spy)
+    _spy_generation(monkeypatch, record)
     run_online(_scenario(duration=4.0).loop, 0)
     assert seen and all(w is None for w in seen)
 
@@ -505,19 +509,14 @@ def test_detector_forgets_the_window_right_after_a_load_change(monkeypatch):
     """2 -> 4 kg at 12 s: detected within half a second; from then on the rows held at the
     detection weigh ``discount`` in the identifier's fits and newer rows weigh 1; nothing is
     detected in the hold-off after the start or after the detection."""
-    from genfuzzy.identification import Identifier
 
     seen = []
-    original = Identifier.generation
 
-    def spy(self, Xn, t, rng, *, moved, weights=None, prior=None, full_fits=None, stats=None):
+    def record(self, Xn, t, weights, prior, full_fits):
         if t.size == 100:
             seen.append(None if weights is None else weights.copy())
-        return original(
-            self, Xn, t, rng, moved=moved, weights=weights, prior=prior, full_fits=full_fits, stats=stats
-        )
 
-    monkeypatch.setattr(Identifier, "generation", spy)
+    _spy_generation(monkeypatch, record)
     # ratio 50: at 20 this short setup's model fires again at 22.7 s while it re-learns
     detect = {"ratio": 50.0, "holdoff": 6.0, "discount": 0.125}
     sc, res = _detect_run(detect)
@@ -637,12 +636,10 @@ def test_detector_rescales_the_prior_by_the_least_squares_gain(monkeypatch):
     chromosome's rules with the held consequents (recomputed here with the public evaluator);
     once the rescale has run out, the slow average goes on from the rescaled prior."""
     from genfuzzy.fuzzy import evaluate_linear
-    from genfuzzy.identification import Identifier
 
     calls = []
-    original = Identifier.generation
 
-    def spy(self, Xn, t, rng, *, moved, weights=None, prior=None, full_fits=None, stats=None):
+    def record(self, Xn, t, weights, prior, full_fits):
         if t.size == 100:
             calls.append(
                 (
@@ -654,11 +651,8 @@ def test_detector_rescales_the_prior_by_the_least_squares_gain(monkeypatch):
                     self.config,
                 )
             )
-        return original(
-            self, Xn, t, rng, moved=moved, weights=weights, prior=prior, full_fits=full_fits, stats=stats
-        )
 
-    monkeypatch.setattr(Identifier, "generation", spy)
+    _spy_generation(monkeypatch, record)
     detect = {"ratio": 50.0, "holdoff": 6.0, "discount": 0.125, "rescale": 2.0}
     sc, res = _detect_run(detect)
     assert len(res.detections) == 1
@@ -690,19 +684,14 @@ def test_search_widens_for_the_rescale_period_after_a_detection(monkeypatch, ste
     """Each online generation fully fits ``identifier.online_full_fits`` children, and at least
     ``detect.full_fits`` (7 here) from the detecting sample on for ``detect.rescale`` s (one
     call per sample here: one generation per sample); a larger budget is never narrowed."""
-    from genfuzzy.identification import Identifier
 
     budgets = []
-    original = Identifier.generation
 
-    def spy(self, Xn, t, rng, *, moved, weights=None, prior=None, full_fits=None, stats=None):
+    def record(self, Xn, t, weights, prior, full_fits):
         if t.size == 100:
             budgets.append(full_fits)
-        return original(
-            self, Xn, t, rng, moved=moved, weights=weights, prior=prior, full_fits=full_fits, stats=stats
-        )
 
-    monkeypatch.setattr(Identifier, "generation", spy)
+    _spy_generation(monkeypatch, record)
     detect = {"ratio": 50.0, "holdoff": 6.0, "rescale": 2.0, "full_fits": 7}
     sc, res = _detect_run(detect, identifier={**CATCH_BASE["identifier"], "online_full_fits": steady})
     assert len(res.detections) == 1
