@@ -148,7 +148,10 @@ ROUNDS = 3
 def _rounds(runs: list) -> dict:
     """One controller's runs over the rounds: medians of their medians, p99s and means; the
     largest max; the samples over dt of all rounds."""
-    med = lambda key: float(np.median([r[key] for r in runs]))  # noqa: E731
+
+    def med(key: str) -> float:
+        return float(np.median([r[key] for r in runs]))
+
     return {
         **runs[0],
         "samples": sum(r["samples"] for r in runs),

@@ -271,7 +271,7 @@ class OnlineIdentifier:
         self._widened_end = k + int(round(detect.rescale / self.dt))
         if detect.rescale > 0 and self.prior is not None:
             self._rescale_base, self._rescale_rows = self.prior, 0
-            self._rescale_end = k + int(round(detect.rescale / self.dt))
+            self._rescale_end = self._widened_end
 
     def _update_rescale(self, k: int) -> None:
         if self._rescale_base is None:
