@@ -1,4 +1,3 @@
-import copy
 import pickle
 
 import numpy as np
@@ -6,6 +5,7 @@ import pytest
 
 import genfuzzy.loop as loop_mod
 import genfuzzy.online as online_mod
+from _shared import computed_once, session_folder
 from genfuzzy.detect import DetectConfig
 from genfuzzy.experiments import pose_output, summarize_run
 from genfuzzy.loop import run_online
@@ -257,13 +257,21 @@ def _catch_run(catch=None, **extra):
     return sc, run_online(sc.loop, 0)
 
 
-#: Warm starts of the default runs below, by everything they depend on (the settings they read,
-#: the scaling rows, the random state), with the random state they leave: runs that differ only
-#: online (the catch, the duration, the change) share one, as the same run would compute it.
-_WARM_STARTS: dict = {}
+#: The session's folder for the warm starts and runs below, shared by the test workers.
+_FOLDER: list = []
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _shared_folder(tmp_path_factory):
+    _FOLDER[:] = [session_folder(tmp_path_factory)]
 
 
 def _shared_warm_start(config, rng, scaling_rows=None, stop=None):
+    """The warm start, with the random state it leaves, computed once per session by everything
+    it depends on (the settings it reads, the scaling rows, the random state): runs that differ
+    only online (the catch, the duration, the change) share one, as the same run would compute it."""
+    if stop is not None:  # it may stop early: not the same
+        return online_mod.warm_start(config, rng, scaling_rows=scaling_rows, stop=stop)
     key = pickle.dumps(
         (
             config.identifier,
@@ -275,26 +283,33 @@ def _shared_warm_start(config, rng, scaling_rows=None, stop=None):
             rng.bit_generator.state,
         )
     )
-    if key not in _WARM_STARTS:
-        out = online_mod.warm_start(config, rng, scaling_rows=scaling_rows, stop=stop)
-        if out[1]["generations"] < config.warm_generations:  # stopped early: not the same
-            return out
-        _WARM_STARTS[key] = (copy.deepcopy(out), rng.bit_generator.state)
-        return out
-    out, state = _WARM_STARTS[key]
+
+    def compute():
+        out = online_mod.warm_start(config, rng, scaling_rows=scaling_rows)
+        return out, rng.bit_generator.state
+
+    out, state = computed_once(_FOLDER[0], b"warm start" + key, compute)
     rng.bit_generator.state = state
-    return copy.deepcopy(out)
+    return out
+
+
+#: The load change of the default runs below (s): a reference period and a half of tracking first.
+CHANGE = 30.0
 
 
 def _default_run(catch, mass, seed=0, duration=70.0, identifier=None):
     """The default identifier (with ``identifier`` settings), ``duration`` s, 2 -> ``mass`` kg at
-    30 s (None: no change); the warm start shared with earlier runs of the same settings."""
+    :data:`CHANGE` s (None: no change); computed once per session, on the shared warm start."""
     data = {"duration": duration, "catch": catch, "identifier": identifier or {}}
     if mass is not None:
-        data["disturbance"] = [{"time": 30.0, "mass": mass}]
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(loop_mod, "warm_start", _shared_warm_start)
-        return run_online(scenario_from_mapping(data, "t").loop, seed)
+        data["disturbance"] = [{"time": CHANGE, "mass": mass}]
+
+    def compute():
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setattr(loop_mod, "warm_start", _shared_warm_start)
+            return run_online(scenario_from_mapping(data, "t").loop, seed)
+
+    return computed_once(_FOLDER[0], b"default run" + pickle.dumps((data, seed)), compute)
 
 
 def _last_rms(r, samples=400):
@@ -429,13 +444,18 @@ def test_catch_ignores_sensor_spikes():
 
 
 def test_catch_never_acts_while_tracking_so_the_run_is_unchanged():
-    """With the default identifier and the default threshold, a run without a change is the same
-    with and without the catch (a reference period)."""
-    off = _default_run({"speed": 0.0}, None, duration=20.0)
-    on = _default_run({}, None, duration=20.0)
-    assert on.catch_samples == 0
-    for name in ("theta", "u", "best_cost"):
-        assert np.array_equal(getattr(off, name), getattr(on, name), equal_nan=True)
+    """With the default identifier and the default threshold, a run is the same with and without
+    the catch while it tracks: the 30 s before the load drop (a reference period and a half) of
+    the runs without and with the catch above are bit-identical (a braking sample would change
+    the voltage: it brakes only at a speed error of at least the threshold); after it, it acts."""
+    off = _default_run({"speed": 0.0}, 0.5, duration=45.0)
+    on = _default_run({}, 0.5, duration=90.0)
+    k = int(np.count_nonzero(on.t < CHANGE - 1e-9))
+    assert k == 600 and np.all(on.mass[:k] == 2.0) and np.all(off.mass[:k] == 2.0)
+    for name in ("theta", "u", "u_command", "best_cost"):
+        assert np.array_equal(getattr(off, name)[:k], getattr(on, name)[:k], equal_nan=True), name
+    assert off.catch_samples == 0 and on.catch_samples > 0
+    assert not np.array_equal(off.u, on.u[: off.n])
 
 
 @pytest.mark.parametrize("gains", [(0.0, 1.0), (2.0, 0.5)])
@@ -705,26 +725,27 @@ def test_search_widens_for_the_rescale_period_after_a_detection(monkeypatch, ste
 
 
 def test_rescale_gain_matches_the_physics_of_the_load_change(monkeypatch):
-    """2 -> 4 kg with the default identifier: the fitted gain settles between the growth of the
-    inertia (J_total 2.5 -> 4.5 kg m^2: 1.8x) and of gravity (2x), the two terms that carry the
-    arm's inverse on the reference's transitions and plateaus."""
-    import genfuzzy.online as loop_mod
-
+    """2 -> 4 kg at 20 s with the default identifier: the fitted gain settles between the growth
+    of the inertia (J_total 2.5 -> 4.5 kg m^2: 1.8x) and of gravity (2x), the two terms that
+    carry the arm's inverse on the reference's transitions and plateaus (seed 0: detected at
+    20.3 s, gains 1.92-1.97 from 3 s after). 40 s: the catch runs' warm start (the scaling of
+    the inputs is that of any run of 40 s or more)."""
     gains = []
-    original = loop_mod._rescaled_prior
+    original = online_mod._rescaled_prior
 
     def spy(ident, base, window, rows):
         out = original(ident, base, window, rows)
         gains.append(float(np.median(out[0] / base[0])))
         return out
 
-    monkeypatch.setattr(loop_mod, "_rescaled_prior", spy)
+    monkeypatch.setattr(online_mod, "_rescaled_prior", spy)
+    monkeypatch.setattr(loop_mod, "warm_start", _shared_warm_start)
     data = {
-        "duration": 30.0,
+        "duration": 40.0,
         "detect": {"ratio": 400.0, "discount": 0.03, "rescale": 10.0, "holdoff": 15.0},
         "disturbance": [{"time": 20.0, "mass": 4.0}],
     }
-    res = run_online(scenario_from_mapping(data, "t").loop, 4)
+    res = run_online(scenario_from_mapping(data, "t").loop, 0)
     assert res.detections and 20.0 < res.detections[0] <= 20.5
     settled = np.array(gains[60:])  # 3 s after the detection on
     assert settled.size > 100 and np.all((settled > 1.6) & (settled < 2.2))
