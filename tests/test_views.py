@@ -22,6 +22,10 @@ TINY = {
     "excitation": {"duration": 10.0},
     "disturbance": [{"time": 4.0, "mass": 3.0}],
 }
+#: :data:`TINY` with three lags and four rules, for the tests that draw the views: the figure of
+#: the membership functions has a column per input and a line per rule (the paper preset's test
+#: below draws six inputs).
+SMALL = {**TINY, "identifier": {**TINY["identifier"], "y_lags": [0, 1, 2], "rules": 4}}
 
 
 def _plain_firing(centers, widths, x):
@@ -157,12 +161,14 @@ def test_frozen_run_every_firing_row_and_voltage():
 
 
 def test_observer_changes_nothing_and_figures_are_written(tmp_path):
-    sc = scenario_from_mapping(TINY, "tiny")
+    """The time series is the same with and without the views; only the views' files are added
+    (the tracking figures, the same with and without, are not drawn here)."""
+    sc = scenario_from_mapping(SMALL, "tiny")
     plain, views = tmp_path / "plain", tmp_path / "views"
     plain.mkdir()
     views.mkdir()
-    run_scenario(sc, plain)
-    res, _ = run_scenario(sc, views, views=True)
+    run_scenario(sc, plain, figures=False)
+    res, _ = run_scenario(sc, views, figures=False, views=True)
     assert (plain / "tiny.csv").read_text() == (views / "tiny.csv").read_text()
     for suffix in ("-rules.png", "-firing.png", "-identifier-cost.png", "-rules.json"):
         assert not (plain / f"tiny{suffix}").exists()
@@ -170,8 +176,8 @@ def test_observer_changes_nothing_and_figures_are_written(tmp_path):
     data = json.loads((views / "tiny-rules.json").read_text())
     assert [s["label"] for s in data["snapshots"]] == ["warm start", "before change at 4 s", "end"]
     assert data["firing_rows"] == res.n and len(data["mean_firing"]) == sc.loop.identifier.n_rules
-    units = ["rad", "rad/s", "rad/s$^2$", "rad/s$^3$", "rad/s$^4$", "rad/s$^5$"]  # six lags (default)
-    assert data["snapshots"][0]["input_units"] == units[: sc.loop.identifier.n_inputs]
+    assert sc.loop.identifier.n_inputs == 3
+    assert data["snapshots"][0]["input_units"] == ["rad", "rad/s", "rad/s$^2$"]
     moves = [(m["from"], m["to"]) for m in data["movement"]]
     assert moves == [
         ("warm start", "before change at 4 s"),
@@ -180,14 +186,14 @@ def test_observer_changes_nothing_and_figures_are_written(tmp_path):
     ]
     # A baseline has no rules: no views, no error.
     pid = scenario_from_mapping({**TINY, "controller": "pid"}, "pid")
-    run_scenario(pid, views, views=True)
+    run_scenario(pid, views, figures=False, views=True)
     assert not (views / "pid-rules.png").exists()
 
 
 def test_view_figures_of_the_paper_preset(tmp_path):
     """Six inputs (lags and past voltages), constant rules: the figures still draw."""
     sc = scenario_from_mapping(
-        {**TINY, "duration": 5.0, "identifier": {**TINY["identifier"], "preset": "paper", "rules": 12}},
+        {**TINY, "duration": 5.0, "identifier": {**TINY["identifier"], "preset": "paper", "rules": 4}},
         "paper",
     )
     rec = RuleRecorder(sc.loop, every=2)
@@ -203,6 +209,7 @@ def test_cli_run_views(tmp_path):
     f = tmp_path / "tiny.toml"
     f.write_text(
         "duration = 8.0\n[reference]\nperiod = 4.0\n[identifier]\nwindow = 40\nwarm_generations = 3\n"
+        "y_lags = [0, 1, 2]\nrules = 4\n"
         "[excitation]\nduration = 10.0\n[[disturbance]]\ntime = 4.0\nmass = 3.0\n"
     )
     out = tmp_path / "out"
@@ -224,7 +231,7 @@ def test_paper_worker_passes_views(tmp_path):
     """``paper --views`` runs each scenario through the worker function with the flag."""
     from genfuzzy.cli import _run_one
 
-    sc = scenario_from_mapping(TINY, "w")
+    sc = scenario_from_mapping(SMALL, "w")
     name, summary = _run_one((sc, tmp_path, True))
     assert name == "w" and summary["status"] == "complete"
     assert (tmp_path / "w-rules.png").stat().st_size > 0
