@@ -242,7 +242,7 @@ def test_forgetting_off_passes_no_weights(monkeypatch):
 # ------------------------------------------------------------------------------ the catch
 #: A short setup for the catch and the detector's mechanics. One GA generation per sample (the
 #: default runs two): the spies below take the identifier's generation calls (window of 100 rows)
-#: as one per sample.
+#: as one per sample. Its runs share their warm start (:func:`_shared_warm_start`).
 CATCH_BASE = {
     "duration": 24.0,
     "reference": {"period": 8.0},
@@ -254,7 +254,7 @@ CATCH_BASE = {
 def _catch_run(catch=None, **extra):
     data = {**CATCH_BASE, **extra, "catch": catch or {}}
     sc = scenario_from_mapping(data, "t")
-    return sc, run_online(sc.loop, 0)
+    return sc, _run_on_shared_warm_start(sc.loop, 0)
 
 
 #: The session's folder for the warm starts and runs below, shared by the test workers.
@@ -293,6 +293,13 @@ def _shared_warm_start(config, rng, scaling_rows=None, stop=None):
     return out
 
 
+def _run_on_shared_warm_start(config, seed, **kwargs):
+    """run_online, its warm start the session's shared one of the same settings."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(loop_mod, "warm_start", _shared_warm_start)
+        return run_online(config, seed, **kwargs)
+
+
 #: The load change of the default runs below (s): a reference period and a half of tracking first.
 CHANGE = 30.0
 
@@ -305,9 +312,7 @@ def _default_run(catch, mass, seed=0, duration=70.0, identifier=None):
         data["disturbance"] = [{"time": CHANGE, "mass": mass}]
 
     def compute():
-        with pytest.MonkeyPatch.context() as mp:
-            mp.setattr(loop_mod, "warm_start", _shared_warm_start)
-            return run_online(scenario_from_mapping(data, "t").loop, seed)
+        return _run_on_shared_warm_start(scenario_from_mapping(data, "t").loop, seed)
 
     return computed_once(_FOLDER[0], b"default run" + pickle.dumps((data, seed)), compute)
 
@@ -375,7 +380,7 @@ def test_catch_brakes_with_its_gain(lead):
     }
     sc = scenario_from_mapping(data, "t")
     assert sc.loop.catch.lead == lead
-    res = run_online(sc.loop, 0, observer=Feedforward())
+    res = _run_on_shared_warm_start(sc.loop, 0, observer=Feedforward())
     assert res.catch_samples > 0
     ff = np.array(ff)
     dt = sc.loop.dt
@@ -522,7 +527,7 @@ def _detect_run(detect, **extra):
         "disturbance": [{"time": 12.0, "mass": 4.0}],
     }
     sc = scenario_from_mapping(data, "t")
-    return sc, run_online(sc.loop, 0)
+    return sc, _run_on_shared_warm_start(sc.loop, 0)
 
 
 def test_detector_forgets_the_window_right_after_a_load_change(monkeypatch):
@@ -739,13 +744,12 @@ def test_rescale_gain_matches_the_physics_of_the_load_change(monkeypatch):
         return out
 
     monkeypatch.setattr(online_mod, "_rescaled_prior", spy)
-    monkeypatch.setattr(loop_mod, "warm_start", _shared_warm_start)
     data = {
         "duration": 40.0,
         "detect": {"ratio": 400.0, "discount": 0.03, "rescale": 10.0, "holdoff": 15.0},
         "disturbance": [{"time": 20.0, "mass": 4.0}],
     }
-    res = run_online(scenario_from_mapping(data, "t").loop, 0)
+    res = _run_on_shared_warm_start(scenario_from_mapping(data, "t").loop, 0)
     assert res.detections and 20.0 < res.detections[0] <= 20.5
     settled = np.array(gains[60:])  # 3 s after the detection on
     assert settled.size > 100 and np.all((settled > 1.6) & (settled < 2.2))

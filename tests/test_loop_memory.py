@@ -34,8 +34,9 @@ CASES = {
         "excitation": {"duration": 15.0},
         "reference": {"shape": "sine", "period": 4.0},
     },
+    # 12 s: five detections (at 2.5 s, then every 2.25 s) and 86 braked samples (seed 0)
     "fuzzy-detect-load-change": {
-        "duration": 30.0,
+        "duration": 12.0,
         "disturbance": [{"time": 6.0, "mass": 4.0}],
         "detect": {"holdoff": 2.0, "ratio": 3.0},
         "catch": {"speed": 0.5},
