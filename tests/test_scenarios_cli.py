@@ -303,6 +303,11 @@ def test_a_late_recovery_names_the_periods_above_the_threshold():
     assert suite_verdict("mass-5kg", summary, sc)[1] == "recovery 100 s > 3 periods (60 s)"
 
 
+#: The quick suite's cases shortened further: 100 s / 6 (the change at 10 s, then two periods
+#: of 3.3 s), and a 30 s excitation for the warm start.
+SHORTER = {"duration": 100.0, "excitation": {"duration": 30.0}}
+
+
 @pytest.mark.slow
 def test_suite_end_to_end(tmp_path):
     out = tmp_path / "suite"
@@ -315,6 +320,10 @@ def test_suite_end_to_end(tmp_path):
         "mass-5kg,noise-0.005",
         "--workers",
         "1",
+        "--set",
+        "duration=100",
+        "--set",
+        "excitation.duration=30",
         "--out",
         str(out),
     )
@@ -331,7 +340,9 @@ def test_suite_end_to_end(tmp_path):
     from genfuzzy.suites import suite_scenarios
 
     assert set(summary["exact_inverse"]) == {"mass-5kg@exact-inverse", "noise-0.005@exact-inverse"}
-    alone = suite_scenarios(quick=True, base={"controller": "exact"}, cases=["mass-5kg"])["mass-5kg"]
+    alone = suite_scenarios(quick=True, base={**SHORTER, "controller": "exact"}, cases=["mass-5kg"])
+    alone = alone["mass-5kg"]
+    assert alone.loop.n_samples == 333 and alone.loop.disturbances[0].time == 10.0
     _, direct = run_scenario(alone, None, figures=False, stream=False)
     bound = summary["cases"]["mass-5kg"]["exact_inverse"]
     assert bound["rmse_final"] == direct["rmse_final"] and bound["status"] == "complete"
@@ -346,6 +357,7 @@ def test_suite_end_to_end(tmp_path):
 def test_suite_of_a_baseline_runs_no_bounds(tmp_path):
     out = tmp_path / "suite"
     args = ("suite", "--quick", "--seeds", "0:1", "--cases", "friction-half", "--workers", "1")
+    args += ("--set", "duration=100")
     p = _cli(*args, "--set", "controller=exact", "--out", str(out))
     assert p.returncode == 0, p.stderr
     summary = json.loads((out / "summary.json").read_text())
