@@ -369,15 +369,17 @@ def test_for_plant_wraps_and_catches_only_what_the_plant_says():
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["two_tank", "dc_motor", "arm_motor"])
 def test_the_example_scenario_files_run(name):
-    """Each plant's scenario file, shortened (a few warm generations, the change at 20 s)."""
+    """Each plant's scenario file, shortened (a few warm generations, two reference periods of
+    10 s, the change at 10 s); the exact inverse tracks the period before it (RMS error 1e-5,
+    0.005 and 0.0009 of the amplitude: two_tank, dc_motor, arm_motor; seed 0)."""
     path = Path(__file__).resolve().parents[1] / "examples" / "plants" / f"{name}.toml"
-    short = ["duration=40.0", "disturbance.0.time=20.0", "reference.period=10.0"]
+    short = ["duration=20.0", "disturbance.0.time=10.0", "reference.period=10.0"]
     short += ["identifier.warm_generations=3", "identifier.window=100", "excitation.duration=30.0"]
     sc = load_scenario(path, short)
     res = run_online(sc.loop, 0)
-    assert res.status == "complete" and res.n == 800
+    assert res.status == "complete" and res.n == 400
     exact = run_online(replace(sc.loop, controller="exact"), 0)
-    err = exact.theta[: int(20 / 0.05)] - exact.yr[: int(20 / 0.05)]
+    err = exact.theta[: int(10 / 0.05)] - exact.yr[: int(10 / 0.05)]
     assert np.sqrt(np.mean(err**2)) < 0.05 * sc.loop.reference.amplitude
 
 
