@@ -115,8 +115,10 @@ def test_tank_equilibrium_holds_and_obeys_torricelli():
 
 
 def test_tank_levels_stay_non_negative_and_the_pump_clips():
+    """A negative command pumps nothing: from 0.3 the tanks drain (the level is below 0.01 after
+    169 samples, both tanks empty after 192) and stay at zero, never below, to 1000 samples."""
     plant = two_tank()
-    for _ in range(4000):
+    for _ in range(1000):
         plant.step(-10.0)
     assert plant.last_input == 0.0 and np.all(plant.state >= 0) and plant.output < 0.01
     plant.step(100.0)
