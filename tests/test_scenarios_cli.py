@@ -202,12 +202,18 @@ def test_plant_subcommand(tmp_path):
     np.testing.assert_allclose(data[:, 2:], states, atol=1e-10)
 
 
-def test_cli_bad_setting_is_one_line_exit_2(tmp_path):
+def test_cli_bad_setting_is_one_line_exit_2(tmp_path, capsys):
+    """Through :func:`genfuzzy.cli.main`, the code a real process runs after its imports
+    (test_bad_input's run-unknown-key-in-file runs this setting in a real process)."""
+    from genfuzzy.cli import main
+
     f = tmp_path / "bad.toml"
     f.write_text("[plant]\nmas = 3.0\n")
-    p = _cli("run", str(f), "--out", str(tmp_path / "never"))
-    assert p.returncode == 2
-    assert "plant.mas" in p.stderr and len(p.stderr.strip().splitlines()) == 1
+    capsys.readouterr()
+    code = main(["run", str(f), "--out", str(tmp_path / "never")])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "plant.mas" in err and len(err.strip().splitlines()) == 1
     assert not Path(tmp_path / "never").exists()
 
 
