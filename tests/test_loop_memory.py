@@ -181,11 +181,12 @@ def test_stream_log_run_memory_does_not_grow_with_its_length(monkeypatch, contro
     n = 1000
     base = {**TINY, "controller": controller, "reference": {"period": 20.0}, **extra}
     short, long = (scenario_from_mapping({**base, "duration": m * 0.05}, "m").loop for m in (n, 4 * n))
+    # first-call allocations (imports, caches, a kernel compiled on a cold cache), on the longest
+    # run, so that none is first met inside a probed one; before tracing, which slows every
+    # allocation and has nothing to count here
+    assert run_online(long, 0, log=StreamLog(None)).status == "complete"
     tracemalloc.start()
     try:
-        # first-call allocations (imports, caches, a kernel compiled on a cold cache), on the
-        # longest run, so that none is first met inside a probed one
-        _peak_bytes(long, StreamLog(None))
         # A log chunk shorter than N: a run shorter than one chunk would peak lower at its flush.
         # each probe twice, the lesser peak kept: what another thread of the worker allocates
         # meanwhile only ever adds to a peak
