@@ -755,28 +755,39 @@ def test_rescale_gain_matches_the_physics_of_the_load_change(monkeypatch):
     assert settled.size > 100 and np.all((settled > 1.6) & (settled < 2.2))
 
 
+#: The run of the BLAS thread test: 15 rules, a 100-row window and a 600-row warm start.
+BLAS_RUN = {
+    "duration": 8.0,
+    "reference": {"period": 8.0},
+    "excitation": {"duration": 30.0},
+    "identifier": {"window": 100, "warm_generations": 30, "rules": 15},
+    "disturbance": [{"time": 4.0, "mass": 3.0}],
+}
+
+
 @pytest.mark.slow
 def test_a_run_does_not_depend_on_the_blas_thread_count_of_the_environment(tmp_path):
     """With OPENBLAS_NUM_THREADS 1 and 2 (and MKL/OMP alike) the same run gives the same time
-    series bit for bit: the loop pins BLAS itself."""
+    series bit for bit: the loop pins BLAS itself. One run in this process, the other in a fresh
+    process started with the other count (the count a process's BLAS starts with)."""
     import os
     import subprocess
     import sys
 
+    from threadpoolctl import threadpool_info
+
+    here = {p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"}
+    other = "2" if here == {1} else "1"
+    assert here and {int(other)} != here
     code = (
         "import sys, numpy as np\n"
         "from genfuzzy.scenarios import scenario_from_mapping\n"
         "from genfuzzy.loop import run_online\n"
-        "data = {'duration': 8.0, 'reference': {'period': 8.0}, 'excitation': {'duration': 30.0},\n"
-        "        'identifier': {'window': 100, 'warm_generations': 30, 'rules': 15},\n"
-        "        'disturbance': [{'time': 4.0, 'mass': 3.0}]}\n"
-        "r = run_online(scenario_from_mapping(data, 't').loop, 3)\n"
+        f"r = run_online(scenario_from_mapping({BLAS_RUN!r}, 't').loop, 3)\n"
         "np.save(sys.argv[1], np.stack([r.theta, r.u, r.best_cost]))\n"
     )
-    out = {}
-    for n in ("1", "2"):
-        env = dict(os.environ, OPENBLAS_NUM_THREADS=n, OMP_NUM_THREADS=n, MKL_NUM_THREADS=n)
-        path = tmp_path / f"run{n}.npy"
-        subprocess.run([sys.executable, "-c", code, str(path)], check=True, env=env)
-        out[n] = np.load(path)
-    assert np.array_equal(out["1"], out["2"], equal_nan=True)
+    env = dict(os.environ, OPENBLAS_NUM_THREADS=other, OMP_NUM_THREADS=other, MKL_NUM_THREADS=other)
+    path = tmp_path / f"run{other}.npy"
+    subprocess.run([sys.executable, "-c", code, str(path)], check=True, env=env)
+    r = run_online(scenario_from_mapping(BLAS_RUN, "t").loop, 3)
+    assert np.array_equal(np.stack([r.theta, r.u, r.best_cost]), np.load(path), equal_nan=True)
