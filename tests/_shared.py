@@ -1,7 +1,6 @@
 """Fixtures shared by several test files: a scenario that loads and runs in about a second, and
 results computed once per session for every worker."""
 
-import fcntl
 import hashlib
 import os
 import pickle
@@ -32,6 +31,8 @@ def computed_once(folder, key: bytes, compute):
     shared through a pickle file in ``folder`` by every pytest-xdist worker of the session:
     the first caller computes it under a lock while the others wait, then read the file. Every
     caller gets its own copy through a pickle round trip, which keeps every bit of the arrays."""
+    import fcntl  # POSIX only: here, not at the top, so the other helpers import anywhere
+
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / (hashlib.sha256(key).hexdigest()[:32] + ".pkl")
