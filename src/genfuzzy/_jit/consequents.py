@@ -859,7 +859,131 @@ def fit_linear_stats_jit(C, S, Rr, center, y0, a0, tt, neff, ridge, slope_ridge)
     return y_out, a_out, cost
 
 
+@njit(fastmath={"contract"})
+def _screen_firing(C, W, XT, p, f, tot):
+    """f (R, N): chromosome p's rule firing, not normalized; tot (N,): its sum over the rules.
+
+    Elementwise only, without reassociation: ``1 - |x - c| h`` stays one multiply-add with
+    ``h = 2 / w`` hoisted out of the loop (reassociation turns it back into a division per
+    sample, twice the time).
+    """
+    R, n = C.shape[1], C.shape[2]
+    N = XT.shape[1]
+    real = XT.dtype.type
+    one = real(1.0)
+    zero = real(0.0)
+    two = real(2.0)
+    for s in range(N):
+        tot[s] = zero
+    for r in range(R):
+        fr = f[r]
+        x = XT[0]
+        c0 = C[p, r, 0]
+        h0 = two / W[p, r, 0]
+        for s in range(N):
+            fr[s] = max(one - abs(x[s] - c0) * h0, zero)
+        for i in range(1, n):
+            x = XT[i]
+            ci = C[p, r, i]
+            hi = two / W[p, r, i]
+            for s in range(N):
+                fr[s] *= max(one - abs(x[s] - ci) * hi, zero)
+        for s in range(N):
+            tot[s] += fr[s]
+
+
+@njit(fastmath={"contract"})
+def _screen_residual(C, A, XT, t, wts, p, f, tot, tp, lin, fw):
+    """Normalizes f by tot (tot becomes 1 / tot); tp = t less the slopes' part
+    sum_L f_L a_L . (x - c_L); fw = f * wts. Elementwise only."""
+    R, n = C.shape[1], C.shape[2]
+    N = XT.shape[1]
+    real = XT.dtype.type
+    one = real(1.0)
+    for s in range(N):
+        tot[s] = one / tot[s]
+        tp[s] = t[s]
+    for a in range(R):
+        k = real(0.0)  # a . c, so that a . (x - c) = a . x - k
+        for i in range(n):
+            k += A[p, a, i] * C[p, a, i]
+        x = XT[0]
+        a0 = A[p, a, 0]
+        for s in range(N):
+            lin[s] = a0 * x[s] - k
+        for i in range(1, n):
+            x = XT[i]
+            ai = A[p, a, i]
+            for s in range(N):
+                lin[s] += ai * x[s]
+        fa = f[a]
+        wa = fw[a]
+        for s in range(N):
+            v = fa[s] * tot[s]
+            fa[s] = v
+            tp[s] -= v * lin[s]
+            wa[s] = v * wts[s]
+
+
 @njit(fastmath={"reassoc", "contract"})
+def _screen_gram(f, fw, tp, G, b):
+    """G = fw f' (R x R) and b = fw tp, the sums over rows reassociated (vectorized) and four
+    columns of G per pass: independent sums, so the adds do not wait on each other."""
+    R, N = f.shape
+    zero = f.dtype.type(0.0)
+    for a in range(R):
+        wa = fw[a]
+        acc = zero
+        for s in range(N):
+            acc += wa[s] * tp[s]
+        b[a] = np.float64(acc)
+        c = a
+        while c + 4 <= R:
+            f0, f1, f2, f3 = f[c], f[c + 1], f[c + 2], f[c + 3]
+            g0 = zero
+            g1 = zero
+            g2 = zero
+            g3 = zero
+            for s in range(N):
+                v = wa[s]
+                g0 += v * f0[s]
+                g1 += v * f1[s]
+                g2 += v * f2[s]
+                g3 += v * f3[s]
+            G[a, c] = g0
+            G[a, c + 1] = g1
+            G[a, c + 2] = g2
+            G[a, c + 3] = g3
+            c += 4
+        while c < R:
+            fc = f[c]
+            acc = zero
+            for s in range(N):
+                acc += wa[s] * fc[s]
+            G[a, c] = acc
+            c += 1
+        for c in range(a):
+            G[a, c] = G[c, a]
+
+
+@njit(fastmath={"reassoc", "contract"})
+def _screen_sse(f, y, tp, wts):
+    """sum_s wts (tp - sum_L f_L y_L)^2 (tp is overwritten with the residual)."""
+    R, N = f.shape
+    real = f.dtype.type
+    for a in range(R):
+        fa = f[a]
+        ya = real(y[a])
+        for s in range(N):
+            tp[s] -= fa[s] * ya
+    sse = real(0.0)
+    for s in range(N):
+        e = tp[s]
+        sse += wts[s] * (e * e)
+    return np.float64(sse)
+
+
+@njit
 def fit_outputs_given_slopes_jit(C, W, XT, t, wts, y0, A, lam):
     """:func:`genfuzzy.consequents.fit_outputs_given_slopes`: (outputs (P, R), cost (P,), unfired (P,)).
 
@@ -875,7 +999,6 @@ def fit_outputs_given_slopes_jit(C, W, XT, t, wts, y0, A, lam):
     real = XT.dtype.type
     one = real(1.0)
     zero = real(0.0)
-    two = real(2.0)
     neff = 0.0
     for s in range(N):
         neff += wts[s]
@@ -884,32 +1007,13 @@ def fit_outputs_given_slopes_jit(C, W, XT, t, wts, y0, A, lam):
     tp = np.empty(N, dtype=XT.dtype)
     lin = np.empty(N, dtype=XT.dtype)
     fw = np.empty((R, N), dtype=XT.dtype)
-    cs = np.empty(n, dtype=XT.dtype)
-    hs = np.empty(n, dtype=XT.dtype)
     G = np.empty((R, R))
     b = np.empty(R)
     y_out = np.empty((P, R))
     cost = np.empty(P)
     unf = np.zeros(P, dtype=np.int64)
     for p in range(P):
-        for s in range(N):
-            tot[s] = zero
-            tp[s] = t[s]
-        for r in range(R):
-            fr = f[r]
-            x = XT[0]
-            c0 = C[p, r, 0]
-            h0 = two / W[p, r, 0]
-            for s in range(N):
-                fr[s] = max(one - abs(x[s] - c0) * h0, zero)
-            for i in range(1, n):
-                x = XT[i]
-                ci = C[p, r, i]
-                hi = two / W[p, r, i]
-                for s in range(N):
-                    fr[s] *= max(one - abs(x[s] - ci) * hi, zero)
-            for s in range(N):
-                tot[s] += fr[s]
+        _screen_firing(C, W, XT, p, f, tot)
         for s in range(N):
             if tot[s] == zero:  # no rule fires: all the weight on the nearest rule
                 unf[p] += 1
@@ -926,56 +1030,13 @@ def fit_outputs_given_slopes_jit(C, W, XT, t, wts, y0, A, lam):
                         best = r
                 f[best, s] = one
                 tot[s] = one
-            tot[s] = one / tot[s]
-        for r in range(R):
-            fr = f[r]
-            for s in range(N):
-                fr[s] *= tot[s]
+        _screen_residual(C, A, XT, t, wts, p, f, tot, tp, lin, fw)
+        _screen_gram(f, fw, tp, G, b)
         for a in range(R):
-            for i in range(n):
-                cs[i] = C[p, a, i]
-                hs[i] = A[p, a, i]
-            for s in range(N):
-                lin[s] = zero
-            for i in range(n):
-                ai = hs[i]
-                ci = cs[i]
-                x = XT[i]
-                for s in range(N):
-                    lin[s] += ai * (x[s] - ci)
-            fa = f[a]
-            for s in range(N):
-                tp[s] -= fa[s] * lin[s]
-        for a in range(R):
-            fa = f[a]
-            wa = fw[a]
-            for s in range(N):
-                wa[s] = fa[s] * wts[s]
-        for a in range(R):
-            wa = fw[a]
-            acc = zero
-            for s in range(N):
-                acc += wa[s] * tp[s]
-            b[a] = np.float64(acc) + lam * y0[p, a]
-            for c in range(a, R):
-                fc = f[c]
-                acc = zero
-                for s in range(N):
-                    acc += wa[s] * fc[s]
-                G[a, c] = acc
-                G[c, a] = acc
+            b[a] += lam * y0[p, a]
             G[a, a] += lam
         y = _lu_small(G, b)
-        for a in range(R):
-            fa = f[a]
-            ya = real(y[a])
-            for s in range(N):
-                tp[s] -= fa[s] * ya
-        sse = zero
-        for s in range(N):
-            e = tp[s]
-            sse += wts[s] * (e * e)
-        cost[p] = np.float64(sse) / neff
+        cost[p] = _screen_sse(f, y, tp, wts) / neff
         for a in range(R):
             y_out[p, a] = y[a]
     return y_out, cost, unf
