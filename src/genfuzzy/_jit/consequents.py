@@ -340,13 +340,21 @@ def _cholesky_solve_lanes(G, rhs, bad):
             a1 = a[1]
             a2 = a[2]
             a3 = a[3]
-            for v in range(i, K):
-                o = (i * K + v) * L
-                uv = v * L
-                for q in range(L):
-                    g[o + q] -= ((a0[q] * p0[uv + q] + a1[q] * p1[uv + q]) + a2[q] * p2[uv + q]) + a3[q] * p3[
-                        uv + q
-                    ]
+            if L <= _U(8):  # a few lanes: four at a time, without the vector loop's remainder
+                for v in range(i, K):
+                    o = (i * K + v) * L
+                    uv = v * L
+                    for q4 in range(_U(0), L, _U(4)):
+                        for q in range(q4, q4 + _U(4)):
+                            x = (a0[q] * p0[uv + q] + a1[q] * p1[uv + q]) + a2[q] * p2[uv + q]
+                            g[o + q] -= x + a3[q] * p3[uv + q]
+            else:
+                for v in range(i, K):
+                    o = (i * K + v) * L
+                    uv = v * L
+                    for q in range(L):
+                        x = (a0[q] * p0[uv + q] + a1[q] * p1[uv + q]) + a2[q] * p2[uv + q]
+                        g[o + q] -= x + a3[q] * p3[uv + q]
     for j in range(K):  # U' y = rhs
         dj = (j * K + j) * L
         oj = j * L
