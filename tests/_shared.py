@@ -30,14 +30,19 @@ def computed_once(folder, key: bytes, compute):
     """``compute()``, once per test session for ``key`` (any bytes naming what it depends on),
     shared through a pickle file in ``folder`` by every pytest-xdist worker of the session:
     the first caller computes it under a lock while the others wait, then read the file. Every
-    caller gets its own copy through a pickle round trip, which keeps every bit of the arrays."""
-    import fcntl  # POSIX only: here, not at the top, so the other helpers import anywhere
-
+    caller gets its own copy through a pickle round trip, which keeps every bit of the arrays.
+    Without POSIX file locks (Windows) two workers may both compute it; the file is replaced
+    whole, so either copy is read."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover
+        fcntl = None
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / (hashlib.sha256(key).hexdigest()[:32] + ".pkl")
     with open(path.with_suffix(".lock"), "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
+        if fcntl is not None:
+            fcntl.flock(lock, fcntl.LOCK_EX)
         if path.exists():
             return pickle.loads(path.read_bytes())
         data = pickle.dumps(compute())
