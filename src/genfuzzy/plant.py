@@ -28,7 +28,6 @@ from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 import scipy.linalg
-import scipy.signal
 from numpy.typing import ArrayLike
 
 from ._jit.plant import rk4_scalar
@@ -476,6 +475,8 @@ def sampling_zeros(params: ArmParams, dt: float, theta0: float = 0.0) -> np.ndar
         Sorted by real part (the outer zero first).
     """
     ad, bd, cd = discretize(*linearize(params, theta0), dt)
+    import scipy.signal  # here: importing scipy.signal costs seconds, and only this needs it
+
     numerator, _ = scipy.signal.ss2tf(ad, bd, cd, np.zeros((1, 1)))
     zeros = np.roots(numerator[0])  # np.roots drops the exactly-zero leading coefficient
     return zeros[np.lexsort((zeros.imag, zeros.real))]

@@ -18,7 +18,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import signal
 
 from .settings import setting, validate
 
@@ -149,6 +148,8 @@ def _companion(bandwidth: float, order: int) -> tuple[np.ndarray, np.ndarray, np
 
 
 def _zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    from scipy import signal  # here: importing scipy.signal costs seconds (the CLI's start)
+
     order = A.shape[0]
     Ad, Bd, _, _, _ = signal.cont2discrete((A, B[:, None], np.eye(order), np.zeros((order, 1))), dt, "zoh")
     return Ad, Bd[:, 0]
