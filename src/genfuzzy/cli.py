@@ -17,6 +17,7 @@ import textwrap
 import threading
 import time
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import TimeoutError as FutureTimeout
 from pathlib import Path
 
 import numpy as np
@@ -262,18 +263,22 @@ def _run_scenarios(
         futures = [pool.submit(_run_one, (sc, out, views)) for sc in scenarios]
         stopped = False
         for fut in futures:
-            if stop() and not stopped:
-                stopped = True
-                _stop_pool(pool, futures)
-            if fut.cancelled():
-                continue
-            try:
-                name, summary = fut.result()
-            except Exception:  # a worker killed by the signal
-                if stop():
+            while True:  # waits in short steps, so a signal reaches the running runs at once
+                if stop() and not stopped:
+                    stopped = True
+                    _stop_pool(pool, futures)
+                if fut.cancelled():
+                    break
+                try:
+                    name, summary = fut.result(timeout=0.2)
+                except FutureTimeout:
                     continue
-                raise
-            record(name, summary)
+                except Exception:  # a worker killed by the signal
+                    if stop():
+                        break
+                    raise
+                record(name, summary)
+                break
 
 
 def _stop_pool(pool, futures) -> None:
