@@ -333,11 +333,10 @@ def _last_rms(r, samples=400):
 def test_catch_stops_the_runaway_arm_after_a_load_drop(catch, identifier, turns, duration):
     """2 -> 0.5 kg with the default identifier: without the catch the arm spins (turns away from
     the reference); with it the arm stops and tracks again. 90 s: with six lags and lead 3 the
-    last 20 s of a 70 s run are still re-learning (0.145 rad; seed 0, measured), those of 90 s
-    track (0.017 rad, against 0.33 without the catch). At the default slopes' ridge 0.3 and at 1
-    alike the arm makes one full turn first (largest error 6.39 rad, 155 and 136 braked samples;
-    seed 0; with every child fully fitted online, 6.37 and 5.58 rad: design notes). Without the
-    catch 45 s show the spin (largest error 44 rad, 1.54 rad over the last 20 s; seed 0)."""
+    last 20 s of a 70 s run are still re-learning; those of 90 s track (seed 0: 0.0046 rad at
+    the default slopes' ridge 0.3, 0.012 at 1). The arm may first swing up to about one turn
+    (largest error 6.38 rad at 0.3, 4.59 at 1; 154 and 173 braked samples; seed 0). Without the
+    catch 45 s show the spin (largest error 44.6 rad, 1.53 rad over the last 20 s; seed 0)."""
     run = _default_run(catch, 0.5, duration=duration, identifier=identifier)
     assert run.status == "complete"
     largest = np.max(np.abs(run.theta - run.yr))
@@ -402,7 +401,7 @@ def test_catch_lead_shortens_the_braking_after_a_load_drop():
     """The armature lag (La/Ra = 1 s) makes a plain velocity brake act late; the lead that
     cancels it stops the runaway with fewer braking samples, and the arm tracks better in the
     20 s after (2 -> 1 kg at 30 s, seed 0, a stiff slopes' ridge of 1 where the plain brake pumps
-    the swing: 126 braked samples against 15; the design notes give the measurements over seeds)."""
+    the swing: 102 braked samples against 15; the design notes give the measurements over seeds)."""
     stiff = {"slope_ridge": 1.0}
     plain = _default_run({"lead": 0.0, "speed": 2.0}, 1.0, duration=50.0, identifier=stiff)
     lead = _default_run({"lead": 1.0, "speed": 2.0}, 1.0, duration=50.0, identifier=stiff)
