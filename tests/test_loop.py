@@ -732,7 +732,7 @@ def test_rescale_gain_matches_the_physics_of_the_load_change(monkeypatch):
     """2 -> 4 kg at 20 s with the default identifier: the fitted gain settles between the growth
     of the inertia (J_total 2.5 -> 4.5 kg m^2: 1.8x) and of gravity (2x), the two terms that
     carry the arm's inverse on the reference's transitions and plateaus (seed 0: detected at
-    20.3 s, gains 1.92-1.97 from 3 s after). 40 s: the catch runs' warm start (the scaling of
+    20.3 s, gains 1.90-1.95 from 3 s after). 40 s: the catch runs' warm start (the scaling of
     the inputs is that of any run of 40 s or more)."""
     gains = []
     original = online_mod._rescaled_prior

@@ -34,7 +34,7 @@ CASES = {
         "excitation": {"duration": 15.0},
         "reference": {"shape": "sine", "period": 4.0},
     },
-    # 12 s: five detections (at 2.5 s, then every 2.25 s) and 86 braked samples (seed 0)
+    # 12 s: five detections (at 2.5 s, then every 2.25 s) and 84 braked samples (seed 0)
     "fuzzy-detect-load-change": {
         "duration": 12.0,
         "disturbance": [{"time": 6.0, "mass": 4.0}],
