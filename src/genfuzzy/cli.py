@@ -17,7 +17,6 @@ import textwrap
 import threading
 import time
 from concurrent.futures import ProcessPoolExecutor
-from concurrent.futures import TimeoutError as FutureTimeout
 from pathlib import Path
 
 import numpy as np
@@ -271,7 +270,7 @@ def _run_scenarios(
                     break
                 try:
                     name, summary = fut.result(timeout=0.2)
-                except FutureTimeout:
+                except TimeoutError:  # concurrent.futures' own since Python 3.11
                     continue
                 except Exception:  # a worker killed by the signal
                     if stop():
