@@ -85,3 +85,30 @@ def test_sliding_off_passes_over_the_rows_and_learns_alike():
     off = _learned(0.0, 10**6, 3, sliding=False)
     assert off.stats is None and on.stats is not None
     np.testing.assert_allclose(on.ident.state.best_cost, off.ident.state.best_cost, rtol=1e-6)
+
+
+def test_prepare_leaves_the_identifier_and_its_learning_as_they_were():
+    """:meth:`~genfuzzy.online.OnlineIdentifier.prepare` (run once by the loop before the first
+    sample) learns on a copy: the identifier pickles to the same bytes after it, and learns
+    the same genes afterwards as one prepared once only."""
+    import pickle
+
+    config = LoopConfig(
+        duration=20.0,
+        window=80,
+        warm_generations=2,
+        excitation=ExcitationConfig(duration=20.0),
+        identifier=IdentifierConfig(n_rules=4),
+    )
+    once, _ = _start_identifier(config, np.random.default_rng(3), None)
+    again, _ = _start_identifier(config, np.random.default_rng(3), None)
+    before = pickle.dumps(again)
+    again.prepare()
+    again.prepare()
+    assert pickle.dumps(again) == before
+    X, t = once.window.view()
+    for k in range(4):
+        for ident, g in ((once, np.random.default_rng(k)), (again, np.random.default_rng(k))):
+            ident.learn_row(X[k].copy(), float(t[k]), k, g)
+    np.testing.assert_array_equal(once.ident.state.genes, again.ident.state.genes)
+    np.testing.assert_array_equal(once.ident.state.cost, again.ident.state.cost)

@@ -434,7 +434,9 @@ def _start_identifier(config: LoopConfig, rng, stop):
             config.reference, spec, config.dt, config.n_samples, int(_SCALING_CHUNK)
         )
     ident, info, (Xe, te) = warm_start(config, rng, scaling_rows=ref_rows, stop=stop)
-    return OnlineIdentifier(config, ident, Xe, te), info
+    online = OnlineIdentifier(config, ident, Xe, te)
+    online.prepare()
+    return online, info
 
 
 def _controller(config: LoopConfig, online, plant, warm_rng):

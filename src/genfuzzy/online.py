@@ -9,6 +9,7 @@ model, slowly averaged, rescaled after a detected change); see :class:`~genfuzzy
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import replace
 from typing import TYPE_CHECKING
@@ -217,9 +218,12 @@ class OnlineIdentifier:
     def learn(self, yf: np.ndarray, uf: np.ndarray, i: int, k: int, ga_rng) -> bool:
         """Take the row of history index ``i`` (sample ``k``) from the identifier's histories
         ``yf``, ``uf`` and run the sample's generations; True if they ran."""
+        row_n = self.ident.scaling.apply(regressor_rows(yf, uf, i, self.spec, self.dt))
+        return self.learn_row(row_n, float(regressor_targets(uf, i, self.spec)), k, ga_rng)
+
+    def learn_row(self, row_n: np.ndarray, target: float, k: int, ga_rng) -> bool:
+        """:meth:`learn` given sample ``k``'s normalized row ``row_n`` and its target (V)."""
         spec, config = self.spec, self.config
-        row_n = self.ident.scaling.apply(regressor_rows(yf, uf, i, spec, self.dt))
-        target = regressor_targets(uf, i, spec)
         leaving = self._leaving() if self.stats is not None else None
         detected = False
         if self.detector.active:
@@ -254,6 +258,21 @@ class OnlineIdentifier:
             self._average_prior()
             ran = True
         return ran
+
+    def prepare(self) -> None:
+        """Load every compiled kernel a sample calls (from numba's cache, or compile it) before
+        the first sample, by two samples' learning and a query on a copy of this identifier: in a
+        new process the first samples then cost what the others do, not the 50 ms or more of
+        loading them (late against dt = 50 ms). This identifier is left as it was."""
+        if not HAVE_NUMBA:
+            return
+        shared = (self.config, self.ident.config, self.ident.scaling)
+        twin = copy.deepcopy(self, memo={id(obj): obj for obj in shared})
+        X, t = twin.window.view()
+        rng = np.random.default_rng(0)
+        for k in range(2):  # the second refits survivors from the sums the first left
+            twin.learn_row(X[k - 2].copy(), float(t[k - 2]), k, rng)
+        twin.output(X[-1])
 
     def _leaving(self) -> tuple:
         """(row, target, weight) of the row the next push overwrites (weight 0: none leaves)."""
