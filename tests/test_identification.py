@@ -263,6 +263,7 @@ def test_best_system_fast_path_equals_the_validating_constructor(consequent):
 def test_best_output_equals_the_best_systems_evaluation(consequent):
     """The online controller's query without building the system: bit for bit the system's
     output and unfired flag, on the data's rows and on rows far outside every rule."""
+    from genfuzzy.genetic import GAState
     from genfuzzy.identification import Identifier
 
     cfg = IdentifierConfig(consequent=consequent)
@@ -279,6 +280,30 @@ def test_best_output_equals_the_best_systems_evaluation(consequent):
         assert got == float(want[0]) and got_unfired == bool(want_unfired[0])
         unfired_seen |= got_unfired
     assert unfired_seen
+    # a new state (another best chromosome) is decoded afresh, not served from the last one's
+    cost = result.state.cost.copy()
+    cost[np.argsort(cost)[1]] = -1.0
+    ident.state = GAState(**{**_fields(result.state), "cost": cost})
+    other = ident.best_system()
+    want = other.evaluate(X[:20])
+    got = [ident.best_output(ident.scaling.apply(x))[0] for x in X[:20]]
+    assert np.array_equal(got, want) and not np.array_equal(want, system.evaluate(X[:20]))
+
+
+@pytest.mark.parametrize("consequent", ["linear", "constant"])
+def test_with_consequents_is_encode_of_the_genes_own_antecedents(consequent):
+    """Replacing the consequents in place of the genes equals decoding, swapping them and
+    encoding again, bit for bit; the genes given are not changed."""
+    cfg = IdentifierConfig(consequent=consequent, n_rules=4)
+    rng = np.random.default_rng(2)
+    genes = rng.normal(size=(5, cfg.n_genes))
+    keep = genes.copy()
+    c, w, _, a = cfg.decode(genes)
+    y2 = rng.normal(size=(5, cfg.n_rules))
+    a2 = None if a is None else rng.normal(size=a.shape)
+    got = cfg.with_consequents(genes, y2, a2)
+    np.testing.assert_array_equal(got, cfg.encode(c, w, y2, a2))
+    np.testing.assert_array_equal(genes, keep)
 
 
 def test_slope_ridge_reaches_the_least_squares(monkeypatch):

@@ -375,6 +375,16 @@ class IdentifierConfig:
             return encode_linear(centers, widths, outputs, slopes)
         return fuzzy.encode(centers, widths, outputs)
 
+    def with_consequents(self, genes, outputs, slopes=None) -> np.ndarray:
+        """A copy of ``genes`` (..., G) with their rules' outputs (..., R) and, first-order,
+        slopes (..., R, n) replaced: :meth:`encode` of their own antecedents, without decoding."""
+        R, n = self.n_rules, self.n_inputs
+        out = np.array(genes, dtype=np.float64)
+        out[..., 2 * R * n : 2 * R * n + R] = outputs
+        if slopes is not None:
+            out[..., 2 * R * n + R :] = np.reshape(slopes, out.shape[:-1] + (R * n,))
+        return out
+
     def system(self, genes, scaling: InputScaling, **kwargs) -> fuzzy.FuzzySystem:
         """The fuzzy system of one chromosome, with its input scaling."""
         c, w, y, a = self.decode(genes)
@@ -502,7 +512,7 @@ def _screen(children, Xn, t, config: IdentifierConfig, weights, prior, k: int):
     cost = np.where(np.isfinite(cost), cost, np.inf)
     order = np.argsort(cost, kind="stable")
     rest = order[k:]
-    held_genes = config.encode(c[rest], w[rest], y_held[rest], a[rest])
+    held_genes = config.with_consequents(children[rest], y_held[rest])
     return children[order[:k]], (cost[rest], held_genes)
 
 
@@ -519,7 +529,7 @@ def _evaluate(genes, Xn, t, config: IdentifierConfig, weights, prior, stats):
         c, w, y, a, Xn, t, config.ridge, weights, config.slope_ridge, stats.center
     )
     cost = np.where(np.isfinite(cost), cost, np.inf)
-    return cost, config.encode(c, w, y, a), (S, Rr)
+    return cost, config.with_consequents(genes, y, a), (S, Rr)
 
 
 def _refit(stats: SlidingStats, rows, genes, N: int, t, config: IdentifierConfig, weights, prior):
@@ -533,7 +543,7 @@ def _refit(stats: SlidingStats, rows, genes, N: int, t, config: IdentifierConfig
         tt, neff = float(weights @ (t * t)), float(weights.sum())
     y, a, cost = stats.fit(rows, c, y, a, tt, neff, config.ridge, config.slope_ridge)
     cost = np.where(np.isfinite(cost), cost, np.inf)
-    return cost, config.encode(c, w, y, a)
+    return cost, config.with_consequents(genes, y, a)
 
 
 @dataclass(frozen=True)
@@ -571,6 +581,15 @@ class Identifier:
         self.config = config
         self.scaling = scaling
         self.state = state
+        self._best = None  # (state, its best chromosome's rules), decoded once per state
+
+    def best_rules(self) -> tuple:
+        """(centers, widths, outputs, slopes or None) of the best chromosome, decoded once per
+        state (the online loop asks for them three times a sample): shared arrays, not to be
+        written to."""
+        if self._best is None or self._best[0] is not self.state:
+            self._best = (self.state, self.config.decode(self.state.best_genes))
+        return self._best[1]
 
     @classmethod
     def create(
@@ -671,7 +690,7 @@ class Identifier:
         ``scaling.apply(x) == xn`` (bit for bit, tested), without building the system: the online
         controller's query every sample.
         """
-        c, w, y, a = self.config.decode(self.state.best_genes)
+        c, w, y, a = self.best_rules()
         row = np.ascontiguousarray(xn, dtype=np.float64)[None, :]
         if a is not None:
             out, unfired = evaluate_linear(c[None], w[None], y[None], a[None], row, return_unfired=True)

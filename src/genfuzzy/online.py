@@ -150,7 +150,7 @@ def _rescaled_prior(ident: Identifier, base: tuple, window: Window, rows: int) -
     X, t = window.view()
     newest = window.ages() < rows
     Xr, tr = X[newest], t[newest]
-    c, w, _, _ = ident.config.decode(ident.state.best_genes)
+    c, w, _, _ = ident.best_rules()
     y0, a0 = base
     if a0 is not None:
         f = evaluate_linear(c[None], w[None], y0[None], a0[None], Xr)[0]
@@ -317,7 +317,7 @@ class OnlineIdentifier:
         tc = self.config.prior_time_constant
         if self.prior is None or tc <= 0 or self._rescale_base is not None:
             return
-        _, _, yb, ab = self.ident.config.decode(self.ident.state.best_genes)
+        _, _, yb, ab = self.ident.best_rules()
         gain = min(1.0, self.dt / tc)
         p = self.prior
         self.prior = (p[0] + gain * (yb - p[0]), None if ab is None else p[1] + gain * (ab - p[1]))
