@@ -271,7 +271,7 @@ class OnlineIdentifier:
         X, t = twin.window.view()
         rng = np.random.default_rng(0)
         for k in range(2):  # the second refits survivors from the sums the first left
-            twin.learn_row(X[k - 2].copy(), float(t[k - 2]), k, rng)
+            twin.learn_row(X[-1].copy(), float(t[-1]), k, rng)
         twin.output(X[-1])
 
     def _leaving(self) -> tuple:
