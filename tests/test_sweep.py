@@ -9,7 +9,7 @@ import textwrap
 
 import pytest
 
-from _shared import TINY, TINY_TOML
+from _shared import TINY, TINY_TOML, computed_once, session_folder
 from genfuzzy import sweep
 from genfuzzy.cli import main
 from genfuzzy.experiments import TIMING_KEYS, run_scenario
@@ -30,9 +30,18 @@ def tasks():
 
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
-    """The uninterrupted sweep: 2 masses x 3 seeds, in this process."""
-    out = tmp_path_factory.mktemp("reference")
-    agg = sweep.run_sweep(tasks(), out, workers=1)
+    """The uninterrupted sweep: 2 masses x 3 seeds, in one test process (workers=1), once per
+    session: its folder and aggregate are shared by the test workers (the tests read the folder
+    or copy it, never write to it)."""
+    folder = session_folder(tmp_path_factory)
+    out = folder / "sweep-reference"
+
+    def compute():
+        if out.exists():  # left by a worker that failed midway: start again
+            shutil.rmtree(out)
+        return sweep.run_sweep(tasks(), out, workers=1)
+
+    agg = computed_once(folder, b"test_sweep reference" + repr((BASE, SEEDS, GRID)).encode(), compute)
     return out, agg
 
 
