@@ -9,6 +9,7 @@ import math
 import numpy as np
 import pytest
 
+from _shared import computed_once, session_folder
 from genfuzzy import metrics
 from genfuzzy.animation import read_timeseries
 from genfuzzy.experiments import TIMING_KEYS, run_scenario, summarize_run, write_timeseries
@@ -37,11 +38,20 @@ def _scenario(name="busy", **extra):
 
 @pytest.fixture(scope="module")
 def busy_runs(tmp_path_factory):
-    """The same run in memory and streamed, each writing its CSV."""
+    """The same run in memory and streamed, each writing its CSV; once per session, shared by
+    the test workers (the tests only read the CSVs)."""
     sc = _scenario()
-    mem_dir, stream_dir = tmp_path_factory.mktemp("memory"), tmp_path_factory.mktemp("stream")
-    mem = run_scenario(sc, mem_dir, stream=False, figures=False)
-    streamed = run_scenario(sc, stream_dir, stream=True, figures=False)
+    folder = session_folder(tmp_path_factory) / "runlog-busy"
+    mem_dir, stream_dir = folder / "memory", folder / "stream"
+
+    def compute():
+        for d in (mem_dir, stream_dir):
+            d.mkdir(parents=True, exist_ok=True)
+        mem = run_scenario(sc, mem_dir, stream=False, figures=False)
+        streamed = run_scenario(sc, stream_dir, stream=True, figures=False)
+        return mem, streamed
+
+    mem, streamed = computed_once(folder, b"test_runlog busy runs" + repr(BUSY).encode(), compute)
     return sc, mem, streamed, mem_dir / "busy.csv", stream_dir / "busy.csv"
 
 
