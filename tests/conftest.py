@@ -44,36 +44,7 @@ def pytest_configure(config):
     _warm_numba_cache()
 
 
-#: Tests not marked slow that still take several seconds each (test ids, or their part before
-#: the parameters): they start right after the slow ones, so that none of them is left to run
-#: alone at the end. Only the order changes: every test runs, as it is.
-_LONG = (
-    "tests/test_loop.py::test_catch_stops_the_runaway_arm_after_a_load_drop",
-    "tests/test_loop.py::test_catch_lead_shortens_the_braking_after_a_load_drop",
-    "tests/test_loop.py::test_catch_never_acts_while_tracking_so_the_run_is_unchanged",
-    "tests/test_loop_memory.py::test_stream_log_run_memory_does_not_grow_with_its_length",
-    "tests/test_sweep.py::test_sigint_stops_cleanly_and_resume_completes",
-    "tests/test_loop.py::test_detector_filter_scale_applies_only_under_the_measurement_filter",
-    "tests/test_runlog.py::test_streamed_summary_equals_the_in_memory_summary",
-    "tests/test_runlog.py::test_chunk_size_does_not_change_anything",
-    "tests/test_views.py::test_paper_worker_passes_views",
-    "tests/test_views.py::test_observer_changes_nothing_and_figures_are_written",
-    "tests/test_views.py::test_view_figures_of_the_paper_preset",
-    "tests/test_loop.py::test_rescale_gain_matches_the_physics_of_the_load_change",
-    "tests/test_loop.py::test_catch_ignores_sensor_spikes",
-    "tests/test_sensor.py::test_the_loop_filters_a_noisy_sensor_and_not_an_ideal_one",
-    "tests/test_loop.py::test_detector_on_by_default_off_in_the_paper_preset_and_silent_while_tracking",
-)
-
-
-def _order(item) -> int:
-    if item.get_closest_marker("slow") is not None:
-        return 0
-    return 1 if item.nodeid.split("[")[0] in _LONG else 2
-
-
 def pytest_collection_modifyitems(config, items):
-    """The slow end-to-end tests first, then the other long ones (:data:`_LONG`): the two
-    workers then share out the short ones at the end instead of one of them finishing a long
-    test alone."""
-    items.sort(key=_order)
+    """The slow end-to-end tests first: the two workers then share out the short ones at the end
+    instead of one of them finishing a long test alone."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
