@@ -581,15 +581,16 @@ class Identifier:
         self.config = config
         self.scaling = scaling
         self.state = state
-        self._best = None  # (state, its best chromosome's rules), decoded once per state
+        self._best = None  # (state, config, the best chromosome's rules): decoded once per state
 
     def best_rules(self) -> tuple:
         """(centers, widths, outputs, slopes or None) of the best chromosome, decoded once per
         state (the online loop asks for them three times a sample): shared arrays, not to be
         written to."""
-        if self._best is None or self._best[0] is not self.state:
-            self._best = (self.state, self.config.decode(self.state.best_genes))
-        return self._best[1]
+        best = self._best
+        if best is None or best[0] is not self.state or best[1] is not self.config:
+            best = self._best = (self.state, self.config, self.config.decode(self.state.best_genes))
+        return best[2]
 
     @classmethod
     def create(
