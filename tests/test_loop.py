@@ -187,15 +187,34 @@ def test_window_ages_count_from_the_newest_row():
         assert sorted(win.ages().tolist()) == list(range(min(j + 1, 5)))
 
 
+def _outside_prepare(monkeypatch):
+    """A function telling whether the run is outside ``OnlineIdentifier.prepare``, whose
+    learning on a copy of the identifier, before the first sample, calls the spied methods too."""
+    inside = []
+    original = online_mod.OnlineIdentifier.prepare
+
+    def prepare(self):
+        inside.append(True)
+        try:
+            original(self)
+        finally:
+            inside.pop()
+
+    monkeypatch.setattr(online_mod.OnlineIdentifier, "prepare", prepare)
+    return lambda: not inside
+
+
 def _spy_generation(monkeypatch, record) -> None:
     """Wrap ``Identifier.generation``: ``record(self, Xn, t, weights, prior, full_fits)`` sees
-    every call's arguments before it runs."""
+    every call's arguments before it runs (the run's samples' calls, not ``prepare``'s)."""
     from genfuzzy.identification import Identifier
 
     original = Identifier.generation
+    outside = _outside_prepare(monkeypatch)
 
     def spy(self, Xn, t, rng, *, moved, weights=None, prior=None, full_fits=None, stats=None):
-        record(self, Xn, t, weights, prior, full_fits)
+        if outside():
+            record(self, Xn, t, weights, prior, full_fits)
         return original(
             self, Xn, t, rng, moved=moved, weights=weights, prior=prior, full_fits=full_fits, stats=stats
         )
@@ -595,12 +614,14 @@ def test_detector_rule_recomputed_from_the_innovations(monkeypatch, memory):
     moments (memory 0: the cost at that moment), confirm and hold-off."""
     from genfuzzy.identification import Identifier
 
-    calls = []  # (row, prediction, best cost) of every best_output call, in order
+    calls = []  # (row, prediction, best cost) of every best_output call of a sample, in order
     original = Identifier.best_output
+    outside = _outside_prepare(monkeypatch)
 
     def spy(self, xn):
         out = original(self, xn)
-        calls.append((np.array(xn), out[0], self.state.best_cost))
+        if outside():
+            calls.append((np.array(xn), out[0], self.state.best_cost))
         return out
 
     monkeypatch.setattr(Identifier, "best_output", spy)
