@@ -47,6 +47,8 @@ PARTS = {
     "ga_ask": (identification, "ask"),
     "ga_tell": (identification, "tell"),
 }
+#: The parts whose chromosomes are counted (for the floor): the argument holding them.
+COUNTED = {"least_squares": 0, "survivors_from_sums": 1, "screen": 0}
 
 
 def _mapping(quick: bool, identifier: dict | None = None) -> dict:
@@ -87,15 +89,19 @@ class _Timers:
 
     def __init__(self):
         self.seconds: dict[str, float] = {}
+        self.counts: dict[str, int] = {}  # chromosomes through a counted function
         self._undo = []
         self.inside = 0  # > 0 inside a wrapped "learn": only then do the other timers count
 
-    def wrap(self, module, attr: str, name: str, gate: bool = False) -> None:
+    def wrap(self, module, attr: str, name: str, gate: bool = False, count=None) -> None:
+        """Time ``module.attr`` as ``name``; ``count(args)``: the chromosomes of a call."""
         fn = getattr(module, attr)
 
         def timed(*args, **kwargs):
             if not (gate or self.inside):
                 return fn(*args, **kwargs)
+            if count is not None:
+                self.counts[name] = self.counts.get(name, 0) + count(args)
             t0 = time.perf_counter()
             self.inside += gate
             try:
@@ -117,7 +123,8 @@ def _split(quick: bool) -> dict:
     timers = _Timers()
     timers.wrap(online.OnlineIdentifier, "learn", "learning", gate=True)
     for name, (owner, attr) in PARTS.items():
-        timers.wrap(owner, attr, name)
+        arg = COUNTED.get(name)
+        timers.wrap(owner, attr, name, count=None if arg is None else (lambda args, i=arg: len(args[i])))
     try:
         scenario = scenario_from_mapping(_mapping(quick), name="bench-split")
         result = run_online(scenario.loop, scenario.seed)
@@ -131,6 +138,7 @@ def _split(quick: bool) -> dict:
     return {
         "ms_per_sample": result.ms_per_sample,
         "parts_ms": parts,
+        "chromosomes_per_sample": {k: timers.counts.get(k, 0) / n for k in COUNTED},
         "note": "mean ms per sample, inside the identifier's learn (the least squares passing over "
         "the window's rows, the survivors refitted from their sliding sums, the sums' slide, the "
         "children's screen, the GA's ask and tell, the rest of learning: decoding, the detector, "
@@ -174,7 +182,10 @@ def bench_controller(quick: bool, log) -> dict:
     runs = {name: _rounds(r) for name, r in rounds.items()}
     split = _split(quick)
     log(f"[6] split {split['parts_ms']}")
+    floor = bench_floor(split["chromosomes_per_sample"])
+    log(f"[6] floor {floor['floor_ms']:.3f} ms, units {floor['units_us']}")
     d, o = runs["default"], runs["paper_identifier"]
+    floor["floor_over_paper_identifier_median"] = floor["floor_ms"] / o["median_ms"]
     return {
         "scenario": _mapping(quick),
         "rounds": 1 if quick else ROUNDS,
@@ -182,6 +193,7 @@ def bench_controller(quick: bool, log) -> dict:
         "without_sliding_sums": list(UNSLID),
         "runs": runs,
         "split": split,
+        "floor": floor,
         "default_over_paper_identifier_median": d["median_ms"] / o["median_ms"],
         "targets": {
             "median_at_most_2ms": bool(d["median_ms"] <= 2.0),
@@ -189,6 +201,82 @@ def bench_controller(quick: bool, log) -> dict:
             "median_at_most_paper_identifier": bool(d["median_ms"] <= o["median_ms"]),
         },
     }
+
+
+def _best_us(fn, number: int, repeat: int = 7) -> float:
+    """The fastest of ``repeat`` means over ``number`` calls of ``fn``, in us."""
+    fn()
+    best = np.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for _ in range(number):
+            fn()
+        best = min(best, (time.perf_counter() - t0) / number)
+    return 1e6 * best
+
+
+def bench_floor(per_sample: dict, rules: int = 10, inputs: int = 6, rows: int = 400) -> dict:
+    """What the default's sample would cost if it were only its three largest kernels, each at
+    the rate of the library or kernel that does it here, with no bookkeeping at all: per fully
+    fitted chromosome the BLAS product of its rule-pair firing products with the monomials and
+    a LAPACK Cholesky factorization of its R (n + 1) unknowns; per survivor refitted from its
+    sums the factorization; per screened child its firing alone (the screen's compiled kernel,
+    float32). ``per_sample``: the chromosomes of each part per sample (from the split's run).
+
+    A lower bound of this design on this machine: what a sample costs at the default's evaluation
+    budget however the rest is written.
+    """
+    from scipy.linalg import lapack
+
+    rng = np.random.default_rng(0)
+    npairs, m = rules * (rules + 1) // 2, inputs + 1
+    nq = -(-(m * (m + 1) // 2) // 8) * 8  # the fit's padded monomial columns
+    pairs, monomials, out = rng.random((npairs, rows)), rng.random((rows, nq)), np.empty((npairs, nq))
+    k = rules * m
+    z = rng.standard_normal((rows, k))
+    gram = z.T @ z + np.eye(k)
+    units = {
+        "pair_product": _best_us(lambda: np.dot(pairs, monomials, out), 200),
+        "cholesky": _best_us(lambda: lapack.dpotrf(gram), 200),
+        "screen_firing": _screen_firing_us(rng, rules, inputs, rows),
+    }
+    floor_us = (
+        per_sample["least_squares"] * (units["pair_product"] + units["cholesky"])
+        + per_sample["survivors_from_sums"] * units["cholesky"]
+        + per_sample["screen"] * units["screen_firing"]
+    )
+    return {
+        "floor_ms": 1e-3 * floor_us,
+        "units_us": units,
+        "chromosomes_per_sample": per_sample,
+        "shape": {"rules": rules, "inputs": inputs, "rows": rows, "unknowns": k},
+        "note": "per sample: least_squares x (pair_product + cholesky) + survivors_from_sums x "
+        "cholesky + screen x screen_firing; each unit the best mean of 7 repeats (the Cholesky "
+        "through scipy's LAPACK wrapper, a microsecond of call included)",
+    }
+
+
+def _screen_firing_us(rng, rules: int, inputs: int, rows: int) -> float:
+    """us per child of the screen's firing kernel alone (float32, 40 children, widths 1.5 on
+    inputs in [-1, 1], so that every rule fires on almost every row, as the online rules do)."""
+    from genfuzzy._jit import HAVE_NUMBA
+    from genfuzzy._jit.consequents import _screen_firing
+
+    if not HAVE_NUMBA:
+        return float("nan")
+    from numba import njit
+
+    @njit
+    def loop(C, W, XT, f, tot, reps):
+        for r in range(reps):
+            _screen_firing(C, W, XT, r % C.shape[0], f, tot)
+
+    f32 = np.float32
+    C = rng.uniform(-0.5, 0.5, (40, rules, inputs)).astype(f32)
+    W = np.full((40, rules, inputs), 1.5, dtype=f32)
+    XT = rng.uniform(-1, 1, (inputs, rows)).astype(f32)
+    f, tot = np.empty((rules, rows), dtype=f32), np.empty(rows, dtype=f32)
+    return _best_us(lambda: loop(C, W, XT, f, tot, 400), 5) / 400
 
 
 def _growth_identifier(axis: str, value: int) -> dict:
@@ -279,6 +367,15 @@ def online_table(res: dict) -> list:
             )
         parts = ", ".join(f"{k} {v:.3f}" for k, v in c["split"]["parts_ms"].items())
         lines.append(f"   split of the default's sample (mean ms): {parts}")
+        fl = c.get("floor")
+        if fl:
+            units = ", ".join(f"{k} {v:.1f} us" for k, v in fl["units_us"].items())
+            per = ", ".join(f"{k} {v:.1f}" for k, v in fl["chromosomes_per_sample"].items())
+            lines.append(
+                f"   floor (its kernels alone, no bookkeeping): {fl['floor_ms']:.3f} ms = "
+                f"{fl['floor_over_paper_identifier_median']:.2f}x the paper identifier's median; "
+                f"chromosomes per sample: {per}; units: {units}"
+            )
         lines.append(
             f"   default / paper identifier median = {c['default_over_paper_identifier_median']:.1f}x; "
             f"targets {c['targets']}"

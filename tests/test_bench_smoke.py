@@ -106,6 +106,16 @@ def test_bench_quick(tmp_path):
     }
     assert _positive(parts["least_squares"]) and _positive(parts["ga_ask"])
     assert _positive(parts["survivors_from_sums"]) and _positive(parts["sums_slide"])
+    floor = ctrl["floor"]
+    per, units = floor["chromosomes_per_sample"], floor["units_us"]
+    assert all(_positive(v) for v in per.values()) and all(_positive(v) for v in units.values())
+    expected_us = (
+        per["least_squares"] * (units["pair_product"] + units["cholesky"])
+        + per["survivors_from_sums"] * units["cholesky"]
+        + per["screen"] * units["screen_firing"]
+    )
+    assert floor["floor_ms"] == pytest.approx(1e-3 * expected_us, rel=1e-12)
+    assert floor["floor_ms"] < ctrl["split"]["ms_per_sample"]  # its kernels alone: a lower bound
     assert set(ctrl["targets"]) == {
         "median_at_most_2ms",
         "p99_at_most_5ms",
