@@ -235,24 +235,32 @@ def bench_floor(per_sample: dict, rules: int = 10, inputs: int = 6, rows: int = 
     k = rules * m
     z = rng.standard_normal((rows, k))
     gram = z.T @ z + np.eye(k)
+    p32, m32, o32 = (a.astype(np.float32) for a in (pairs, monomials, out))
     units = {
         "pair_product": _best_us(lambda: np.dot(pairs, monomials, out), 200),
         "cholesky": _best_us(lambda: lapack.dpotrf(gram), 200),
         "screen_firing": _screen_firing_us(rng, rules, inputs, rows),
     }
-    floor_us = (
-        per_sample["least_squares"] * (units["pair_product"] + units["cholesky"])
-        + per_sample["survivors_from_sums"] * units["cholesky"]
-        + per_sample["screen"] * units["screen_firing"]
-    )
+    single = _best_us(lambda: np.dot(p32, m32, o32), 200)
+
+    def floor_ms(product_us: float) -> float:
+        return 1e-3 * (
+            per_sample["least_squares"] * (product_us + units["cholesky"])
+            + per_sample["survivors_from_sums"] * units["cholesky"]
+            + per_sample["screen"] * units["screen_firing"]
+        )
+
     return {
-        "floor_ms": 1e-3 * floor_us,
+        "floor_ms": floor_ms(units["pair_product"]),
         "units_us": units,
+        "pair_product_float32_us": single,
+        "floor_ms_float32_product": floor_ms(single),
         "chromosomes_per_sample": per_sample,
         "shape": {"rules": rules, "inputs": inputs, "rows": rows, "unknowns": k},
         "note": "per sample: least_squares x (pair_product + cholesky) + survivors_from_sums x "
         "cholesky + screen x screen_firing; each unit the best mean of 7 repeats (the Cholesky "
-        "through scipy's LAPACK wrapper, a microsecond of call included)",
+        "through scipy's LAPACK wrapper, a microsecond of call included); "
+        "floor_ms_float32_product: the same with the pair product in single precision (SGEMM)",
     }
 
 
@@ -373,7 +381,8 @@ def online_table(res: dict) -> list:
             per = ", ".join(f"{k} {v:.1f}" for k, v in fl["chromosomes_per_sample"].items())
             lines.append(
                 f"   floor (its kernels alone, no bookkeeping): {fl['floor_ms']:.3f} ms = "
-                f"{fl['floor_over_paper_identifier_median']:.2f}x the paper identifier's median; "
+                f"{fl['floor_over_paper_identifier_median']:.2f}x the paper identifier's median "
+                f"({fl['floor_ms_float32_product']:.3f} ms with a float32 pair product); "
                 f"chromosomes per sample: {per}; units: {units}"
             )
         lines.append(

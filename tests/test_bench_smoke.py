@@ -116,6 +116,12 @@ def test_bench_quick(tmp_path):
     )
     assert floor["floor_ms"] == pytest.approx(1e-3 * expected_us, rel=1e-12)
     assert floor["floor_ms"] < ctrl["split"]["ms_per_sample"]  # its kernels alone: a lower bound
+    single = floor["floor_ms_float32_product"]
+    assert single == pytest.approx(
+        floor["floor_ms"]
+        - 1e-3 * per["least_squares"] * (units["pair_product"] - floor["pair_product_float32_us"]),
+        rel=1e-9,
+    )
     assert set(ctrl["targets"]) == {
         "median_at_most_2ms",
         "p99_at_most_5ms",
