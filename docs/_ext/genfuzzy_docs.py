@@ -894,6 +894,34 @@ def bench_page() -> str:
     )
 
 
+def _floor_lines(fl) -> list:
+    """The default's floor (its three largest kernels alone, at this machine's library rates)."""
+    if not fl:
+        return []
+    per, units = fl["chromosomes_per_sample"], fl["units_us"]
+    rows = [
+        [
+            "full fits over the rows",
+            num(per["least_squares"]),
+            "pair product + Cholesky",
+            f"{num(units['pair_product'])} + {num(units['cholesky'])}",
+        ],
+        ["survivors from their sums", num(per["survivors_from_sums"]), "Cholesky", num(units["cholesky"])],
+        ["screens", num(per["screen"]), "the screen's firing", num(units["screen_firing"])],
+    ]
+    return [
+        "",
+        f"**The floor**: the default's sample if it were only its three largest kernels, each at "
+        f"the rate of the library or kernel that does it on this machine (BLAS, LAPACK, the "
+        f"screen's compiled firing), with no other arithmetic and no bookkeeping: "
+        f"**{num(fl['floor_ms'])} ms**, {fl['floor_over_paper_identifier_median']:.2f}x the paper "
+        f"identifier's whole median sample; {num(fl['floor_ms_float32_product'])} ms with the pair "
+        f"product in single precision ({num(fl['pair_product_float32_us'])} us). Per sample:",
+        "",
+        table(["part", "chromosomes per sample", "kernel", "us each"], rows),
+    ]
+
+
 def online_bench_page() -> str:
     """Sections 6-8 of the benchmark: the online controllers side by side, the split, growth, load."""
     bench = load("bench/online.json")
@@ -932,6 +960,7 @@ def online_bench_page() -> str:
         "Where the default's sample goes (mean ms per sample):",
         "",
         table(["part", "ms"], split_rows),
+        *_floor_lines(c.get("floor")),
         "",
         "**Growth** of the default's median ms per sample, one setting changed at a time from window 400, "
         "10 rules, 6 inputs (exponent k of ms ~ x^k):",
