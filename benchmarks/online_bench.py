@@ -22,7 +22,7 @@ import time
 import numpy as np
 
 from genfuzzy import consequents, identification, online
-from genfuzzy.loop import run_online
+from genfuzzy.loop import LoopConfig, run_online
 from genfuzzy.scenarios import scenario_from_mapping
 
 #: The controllers of section 6: name -> identifier settings over the default.
@@ -182,7 +182,13 @@ def bench_controller(quick: bool, log) -> dict:
     runs = {name: _rounds(r) for name, r in rounds.items()}
     split = _split(quick)
     log(f"[6] split {split['parts_ms']}")
-    floor = bench_floor(split["chromosomes_per_sample"])
+    default = LoopConfig()
+    floor = bench_floor(
+        split["chromosomes_per_sample"],
+        default.identifier.n_rules,
+        default.identifier.n_inputs,
+        default.window,
+    )
     log(f"[6] floor {floor['floor_ms']:.3f} ms, units {floor['units_us']}")
     d, o = runs["default"], runs["paper_identifier"]
     floor["floor_over_paper_identifier_median"] = floor["floor_ms"] / o["median_ms"]
@@ -215,13 +221,14 @@ def _best_us(fn, number: int, repeat: int = 7) -> float:
     return 1e6 * best
 
 
-def bench_floor(per_sample: dict, rules: int = 10, inputs: int = 6, rows: int = 400) -> dict:
+def bench_floor(per_sample: dict, rules: int, inputs: int, rows: int) -> dict:
     """What the default's sample would cost if it were only its three largest kernels, each at
     the rate of the library or kernel that does it here, with no bookkeeping at all: per fully
     fitted chromosome the BLAS product of its rule-pair firing products with the monomials and
     a LAPACK Cholesky factorization of its R (n + 1) unknowns; per survivor refitted from its
     sums the factorization; per screened child its firing alone (the screen's compiled kernel,
-    float32). ``per_sample``: the chromosomes of each part per sample (from the split's run).
+    float32). ``per_sample``: the chromosomes of each part per sample (from the split's run);
+    ``rules``, ``inputs``, ``rows``: the default's rule base and window.
 
     A lower bound of this design on this machine: what a sample costs at the default's evaluation
     budget however the rest is written.
